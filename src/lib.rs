@@ -1,0 +1,3 @@
+//! fexdem: a multiscale FEM x DEM driver.
+pub mod dem;
+pub mod stress;
