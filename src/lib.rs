@@ -1,3 +1,12 @@
-//! fexdem: a multiscale FEM x DEM driver.
+//! fexdem: a multiscale FEM × DEM driver. A coarse finite-element mesh
+//! whose Gauss points hold discrete-element RVEs answering with their
+//! homogenised (Bagi / modified Nicot) stress.
+//!
+//! Data flows one way: `config` → typed spec → `dem` state → `stress` → `io`.
+
+pub mod cli;
+pub mod config;
 pub mod dem;
+pub mod error;
+pub mod io;
 pub mod stress;

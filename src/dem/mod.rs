@@ -1,0 +1,16 @@
+//! The discrete-element RVE engine: spheres (and soon tri-axial ellipsoids)
+//! with Hertz–Mindlin contacts, walls and loads, central-difference time
+//! integration. Knows nothing of FEM.
+
+pub mod boundary;
+pub mod broadphase;
+pub mod contact;
+pub mod integrate;
+pub mod material;
+pub mod packing;
+pub mod particles;
+pub mod scenario;
+pub mod shape;
+pub mod snapshot;
+pub mod system;
+pub mod timestep;

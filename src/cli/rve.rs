@@ -1,0 +1,116 @@
+//! `fexdem rve CONFIG.toml --out DIR [--threads N] [--quiet]`
+
+use crate::config::load_rve_config;
+use crate::dem::system::DemSystem;
+use crate::error::Result;
+use crate::io::run_output::{
+    contact_history_header, contact_history_rows, number, particles_csv, wall_columns, wall_values,
+    write_file, CsvWriter, OutputDir, SavedState,
+};
+use clap::Args;
+use std::path::PathBuf;
+
+#[derive(Args, Debug)]
+pub struct RveArgs {
+    /// RVE config (TOML), see README "RVE config".
+    pub config: PathBuf,
+    /// Output directory (written as DIR.partial, renamed when done).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar and no summary.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(args: &RveArgs) -> Result<()> {
+    let mut spec = load_rve_config(&args.config)?;
+    let out = OutputDir::create(&args.out)?;
+    if !args.quiet {
+        eprintln!(
+            "fexdem rve: {} particles, {} walls, scenario {}, dt = {:.3e} s (Rayleigh step of the smallest particle {:.3e} s)",
+            spec.system.particles.len(),
+            spec.system.walls.len(),
+            spec.scenario.name(),
+            spec.system.dt,
+            spec.rayleigh_step
+        );
+    }
+    let mut header: Vec<String> = ["step", "time"].map(String::from).to_vec();
+    header.extend(
+        [
+            "kinetic_energy",
+            "unbalanced_force_ratio",
+            "coordination",
+            "void_ratio",
+        ]
+        .map(String::from),
+    );
+    header.extend(wall_columns(spec.system.walls.len()));
+    let mut history = CsvWriter::create(out.file("history.csv"), &header)?;
+    let mut contacts = if spec.contact_history {
+        Some(CsvWriter::create(
+            out.file("contact_history.csv"),
+            &contact_history_header(),
+        )?)
+    } else {
+        None
+    };
+    let bar = super::progress_bar(spec.scenario.step_estimate(), args.quiet);
+    let stress = spec.stress;
+    let mut observe = |system: &DemSystem| -> Result<()> {
+        let input = system.stress_input(&stress);
+        let solid: f64 = input.particles.iter().map(|p| p.volume).sum();
+        let mut row = vec![
+            system.kinetic_energy(),
+            system.unbalanced_force_ratio().unwrap_or(f64::NAN),
+            2.0 * input.internal.len() as f64 / input.particles.len().max(1) as f64,
+            (input.volume - solid) / solid,
+        ];
+        row.extend(wall_values(system));
+        let mut line = format!("{},{}", system.step, number(system.time));
+        for v in row {
+            line.push(',');
+            line.push_str(&number(v));
+        }
+        history.line(&line)?;
+        if let Some(c) = contacts.as_mut() {
+            let rows = contact_history_rows(system);
+            if !rows.is_empty() {
+                c.line(rows.trim_end())?;
+            }
+        }
+        bar.set_position(system.step);
+        Ok(())
+    };
+    let scenario = spec.scenario.clone();
+    let every = spec.output_every;
+    let outcome = super::with_threads(args.threads, || {
+        scenario.run(&mut spec.system, every, &mut observe)
+    })??;
+    bar.finish_and_clear();
+    history.flush()?;
+    if let Some(c) = contacts.as_mut() {
+        c.flush()?;
+    }
+    let system = &spec.system;
+    write_file(&out.file("particles.csv"), &particles_csv(system))?;
+    let state = SavedState::of(system, system.stress_input(&spec.stress));
+    let json = serde_json::to_string(&state).map_err(|e| {
+        crate::error::FexdemError::Other(format!("cannot serialise the state: {e}"))
+    })?;
+    write_file(&out.file("state.json"), &json)?;
+    let dir = out.finish()?;
+    if !args.quiet {
+        eprintln!(
+            "fexdem rve: {} after {} steps (t = {:.4e} s); results in {}",
+            outcome.reason,
+            outcome.steps,
+            system.time,
+            dir.display()
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,120 @@
+//! Planar walls: rigid half-spaces `(x − p)·n ≥ 0` with their own material
+//! and friction, fixed, moving at a prescribed velocity, or servo-controlled
+//! to a target normal stress.
+//!
+//! A sphere of radius r at x touches the wall when its signed distance
+//! `s = (x − p)·n` is below r; overlap `δ = r − s`, contact point on the
+//! plane `x − s n` (DESIGN.md), Hertz against a flat: `R* = r`, `m* = m`.
+//!
+//! Servo control (smooth, after the classical PFC servo): the normal speed
+//! into the specimen is `v = α (σ_target − σ) A / (Σk_n Δt)`, the fraction α
+//! (`gain`, default 0.05) of the stress error the contacts' current Hertz
+//! stiffness `Σk_n` would remove in one step, limited to `max_velocity`.
+//! Without contacts the wall approaches at `max_velocity`.
+
+use nalgebra::Vector3;
+
+/// How a wall moves.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WallMotion {
+    Fixed,
+    /// Prescribed translation velocity (m/s).
+    Velocity(Vector3<f64>),
+    /// Servo-controlled to the compressive normal stress `stress` (Pa).
+    Servo {
+        stress: f64,
+        gain: f64,
+        max_velocity: f64,
+    },
+}
+
+/// One planar wall and its per-particle contact history.
+#[derive(Clone, Debug)]
+pub struct Wall {
+    /// A point of the plane (m).
+    pub point: Vector3<f64>,
+    /// Unit normal pointing into the specimen.
+    pub normal: Vector3<f64>,
+    pub material: usize,
+    /// Particle–wall friction μ₂ (overrides the particle material's).
+    pub friction: Option<f64>,
+    /// Area of the face (m²) when given; otherwise from the wall box.
+    pub area: Option<f64>,
+    pub motion: WallMotion,
+    /// Current translation velocity (m/s).
+    pub velocity: Vector3<f64>,
+    /// Tangential history per particle (m).
+    pub history: Vec<Vector3<f64>>,
+    /// Force exerted by the particles on the wall this step (N).
+    pub force: Vector3<f64>,
+    /// Sum of the Hertz normal stiffnesses of its contacts (N/m).
+    pub stiffness: f64,
+    /// Number of particles touching it this step.
+    pub contacts: usize,
+}
+
+impl Wall {
+    pub fn new(
+        point: Vector3<f64>,
+        normal: Vector3<f64>,
+        material: usize,
+        motion: WallMotion,
+    ) -> Wall {
+        let velocity = match &motion {
+            WallMotion::Velocity(v) => *v,
+            _ => Vector3::zeros(),
+        };
+        Wall {
+            point,
+            normal: normal.normalize(),
+            material,
+            friction: None,
+            area: None,
+            motion,
+            velocity,
+            history: Vec::new(),
+            force: Vector3::zeros(),
+            stiffness: 0.0,
+            contacts: 0,
+        }
+    }
+
+    /// Signed distance of `x` from the plane along the normal (m).
+    #[inline]
+    pub fn signed_distance(&self, x: &Vector3<f64>) -> f64 {
+        (x - self.point).dot(&self.normal)
+    }
+
+    /// Scalar position of the plane along its normal, `p·n` (m), as in the
+    /// `wall{K}_pos` column.
+    pub fn position(&self) -> f64 {
+        self.point.dot(&self.normal)
+    }
+
+    /// Compressive normal stress the particles exert on the wall (Pa).
+    pub fn normal_stress(&self, area: f64) -> f64 {
+        if area > 0.0 {
+            -self.force.dot(&self.normal) / area
+        } else {
+            0.0
+        }
+    }
+
+    /// Update the velocity of a servo wall from this step's force.
+    pub fn servo_update(&mut self, area: f64, dt: f64) {
+        if let WallMotion::Servo {
+            stress,
+            gain,
+            max_velocity,
+        } = self.motion
+        {
+            let error = stress - self.normal_stress(area);
+            let speed = if self.stiffness > 0.0 {
+                gain * error * area / (self.stiffness * dt)
+            } else {
+                max_velocity
+            };
+            self.velocity = self.normal * speed.clamp(-max_velocity, max_velocity);
+        }
+    }
+}

@@ -1,0 +1,115 @@
+//! The Hertz–Mindlin–Coulomb contact law with viscous damping, split into
+//! normal, damping and tangential parts (in the spirit of LAMMPS' GRANULAR
+//! package). One pure function of the contact kinematics, used for every
+//! shape pair and for walls.
+//!
+//! Body A and body B touch with overlap δ > 0 along the unit normal `n`
+//! pointing **from A to B**. `relative_velocity` is the velocity of B's
+//! material point at the contact minus A's. The returned force is the force
+//! **on A by B** (DESIGN.md pairing).
+//!
+//! * Normal (Hertz): `F_e = 4/3 E* sqrt(R*) δ^{3/2}`, tangent stiffness
+//!   `k_n = 2 E* a`, contact radius `a = sqrt(R* δ)`.
+//! * Normal damping: `F_d = −c_n v_n`, `c_n = 2 ξ_n sqrt(m* k_n)`,
+//!   `v_n = (v_B − v_A)·n` (negative while approaching). The total
+//!   `F_N = F_e + F_d` is clamped at zero: contacts never attract.
+//! * Tangential (Mindlin, no-slip stiffness): `k_t = 8 G* a`, with the
+//!   incremental tangential displacement ξ of B relative to A kept per
+//!   contact, first rotated into the current tangent plane (projected and
+//!   rescaled to its old length), then `ξ += v_t Δt`. Force on A:
+//!   `F_t = k_t ξ + c_t v_t`, `c_t = 2 ξ_t sqrt(m* k_t)`.
+//! * Coulomb: if `|F_t| > μ F_N`, `F_t` is scaled to `μ F_N` and the history
+//!   reset to `ξ = F_t / k_t`: while sliding, the spring alone carries the
+//!   friction force (no damping on top). Resetting to `(F_t − c_t v_t)/k_t`
+//!   instead (a common choice) makes ξ point *against* the friction when
+//!   the damping term alone exceeds μ F_N (at the first instants of an
+//!   oblique impact), and the force then flips sign and drives the slip;
+//!   `tests/dem_conservation.rs` shows the impulse solution this way.
+
+use super::super::material::PairLaw;
+use nalgebra::Vector3;
+
+/// Geometry and kinematics of one contact at the force instant.
+#[derive(Clone, Copy, Debug)]
+pub struct ContactKinematics {
+    /// Overlap δ > 0 (m).
+    pub overlap: f64,
+    /// Unit normal from A to B.
+    pub normal: Vector3<f64>,
+    /// Velocity of B's contact point minus A's (m/s).
+    pub relative_velocity: Vector3<f64>,
+    /// Effective radius R* (m).
+    pub radius_effective: f64,
+    /// Effective mass m* (kg).
+    pub mass_effective: f64,
+}
+
+/// What the law returns for one contact.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ContactForce {
+    /// Force on A by B (N).
+    pub force: Vector3<f64>,
+    /// Normal force magnitude F_N ≥ 0 (N).
+    pub normal_force: f64,
+    /// Tangential force magnitude |F_t| (N).
+    pub tangential_force: f64,
+    /// Hertz tangent normal stiffness k_n (N/m), for the stable time step.
+    pub normal_stiffness: f64,
+}
+
+/// Evaluate the law and advance the tangential history `xi` (m) by `dt` (s).
+#[inline]
+pub fn hertz_mindlin(
+    kin: &ContactKinematics,
+    law: &PairLaw,
+    xi: &mut Vector3<f64>,
+    dt: f64,
+) -> ContactForce {
+    let n = kin.normal;
+    let contact_radius = (kin.radius_effective * kin.overlap).sqrt();
+    let normal_stiffness = 2.0 * law.effective_young * contact_radius;
+    let elastic = 2.0 / 3.0 * normal_stiffness * kin.overlap;
+    let normal_speed = kin.relative_velocity.dot(&n);
+    let normal_damping =
+        2.0 * law.normal_damping_ratio * (kin.mass_effective * normal_stiffness).sqrt();
+    let normal_force = (elastic - normal_damping * normal_speed).max(0.0);
+
+    let tangential_velocity = kin.relative_velocity - normal_speed * n;
+    rotate_into_tangent_plane(xi, &n);
+    *xi += tangential_velocity * dt;
+    let tangential_stiffness = 8.0 * law.effective_shear * contact_radius;
+    let tangential_damping =
+        2.0 * law.tangential_damping_ratio * (kin.mass_effective * tangential_stiffness).sqrt();
+    let mut tangential = *xi * tangential_stiffness + tangential_velocity * tangential_damping;
+    let limit = law.friction * normal_force;
+    let magnitude = tangential.norm();
+    if magnitude > limit {
+        tangential *= if magnitude > 0.0 {
+            limit / magnitude
+        } else {
+            0.0
+        };
+        *xi = tangential / tangential_stiffness;
+    }
+    ContactForce {
+        force: tangential - normal_force * n,
+        normal_force,
+        tangential_force: tangential.norm(),
+        normal_stiffness,
+    }
+}
+
+/// Project the tangential displacement onto the plane ⟂ `n` keeping its
+/// length (the contact frame turned with the bodies).
+#[inline]
+fn rotate_into_tangent_plane(xi: &mut Vector3<f64>, n: &Vector3<f64>) {
+    let old = xi.norm_squared();
+    if old == 0.0 {
+        return;
+    }
+    *xi -= xi.dot(n) * n;
+    let new = xi.norm_squared();
+    if new > 0.0 {
+        *xi *= (old / new).sqrt();
+    }
+}

@@ -1,0 +1,69 @@
+//! Narrow phase and contact forces between particles.
+//!
+//! [`PairContacts`] holds, for every candidate pair of the neighbour list
+//! (same order), the tangential history and this step's results. The force
+//! loop runs in parallel over pairs, each pair writing only its own slots;
+//! the results are then added to the particles in pair order, so the sums
+//! are the same for any thread count.
+
+pub mod hertz_mindlin;
+pub mod sphere;
+
+use super::broadphase::NeighbourList;
+use nalgebra::Vector3;
+
+/// What the law produced for one pair (or one particle–wall contact) this step.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairResult {
+    /// Force on the first body by the second (N).
+    pub force: Vector3<f64>,
+    /// Torque on the first body about its centroid (N m).
+    pub torque_i: Vector3<f64>,
+    /// Torque on the second body about its centroid (N m).
+    pub torque_j: Vector3<f64>,
+    /// Overlap δ (m), 0 when not touching.
+    pub overlap: f64,
+    /// Normal force magnitude (N).
+    pub normal_force: f64,
+    /// Tangential force magnitude (N).
+    pub tangential_force: f64,
+    /// Hertz normal stiffness k_n (N/m).
+    pub normal_stiffness: f64,
+    /// Effective mass m* (kg), for the stable-time-step check.
+    pub mass_effective: f64,
+}
+
+/// Per-pair contact state, parallel to the neighbour list.
+#[derive(Clone, Debug, Default)]
+pub struct PairContacts {
+    /// Tangential displacement history ξ (m), zero when not touching.
+    pub history: Vec<Vector3<f64>>,
+    /// This step's results.
+    pub result: Vec<PairResult>,
+}
+
+impl PairContacts {
+    /// Carry the tangential history of `old` pairs over to the pairs of the
+    /// freshly built list `new` by a merge of the two (i, j)-sorted lists.
+    pub fn rebuild(&mut self, old: (&[u32], &[u32]), new: &NeighbourList) {
+        let (old_i, old_j) = old;
+        let mut history = vec![Vector3::zeros(); new.len()];
+        let mut k_old = 0;
+        for (k, (&i, &j)) in new.pair_i.iter().zip(&new.pair_j).enumerate() {
+            while k_old < old_i.len() && (old_i[k_old], old_j[k_old]) < (i, j) {
+                k_old += 1;
+            }
+            if k_old < old_i.len() && (old_i[k_old], old_j[k_old]) == (i, j) {
+                history[k] = self.history[k_old];
+            }
+        }
+        self.history = history;
+        self.result.clear();
+        self.result.resize(new.len(), PairResult::default());
+    }
+
+    /// Number of pairs currently touching.
+    pub fn touching(&self) -> usize {
+        self.result.iter().filter(|r| r.overlap > 0.0).count()
+    }
+}

@@ -1,0 +1,131 @@
+//! Specimen generation: random sequential addition of non-overlapping
+//! polydisperse spheres in a box (seeded, reproducible), ordered along the
+//! cells of a grid so that neighbours are close in memory.
+
+use crate::error::{FexdemError, Result};
+use nalgebra::Vector3;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// What to generate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GenerateSpec {
+    pub count: usize,
+    pub radius_min: f64,
+    pub radius_max: f64,
+    /// Box corners (m).
+    pub lower: Vector3<f64>,
+    pub upper: Vector3<f64>,
+    pub seed: u64,
+}
+
+/// Attempts per particle before giving up.
+const ATTEMPTS_PER_PARTICLE: usize = 2000;
+
+/// Centres and radii of `count` non-overlapping spheres, radii uniform in
+/// [radius_min, radius_max], centres uniform in the box shrunk by the radius.
+/// Radii are drawn first and placed largest first, which lets dense
+/// requests succeed. Fails with a message when the box is too small.
+pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut radii: Vec<f64> = (0..spec.count)
+        .map(|_| {
+            if spec.radius_max > spec.radius_min {
+                rng.random_range(spec.radius_min..=spec.radius_max)
+            } else {
+                spec.radius_min
+            }
+        })
+        .collect();
+    radii.sort_by(|a, b| b.total_cmp(a));
+    let cell = 2.0 * spec.radius_max;
+    let extent = spec.upper - spec.lower;
+    let dims = [0, 1, 2].map(|k| ((extent[k] / cell).ceil() as usize).max(1));
+    let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
+        [0, 1, 2].map(|k| (((x[k] - spec.lower[k]) / cell) as usize).min(dims[k] - 1))
+    };
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let mut placed: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(spec.count);
+    for (n, &r) in radii.iter().enumerate() {
+        let mut done = false;
+        for _ in 0..ATTEMPTS_PER_PARTICLE {
+            let mut x = Vector3::zeros();
+            for k in 0..3 {
+                let (lo, hi) = (spec.lower[k] + r, spec.upper[k] - r);
+                if hi < lo {
+                    return Err(FexdemError::BadInput(format!(
+                        "[particles] generate: box extent {:.4e} m along axis {k} is smaller than a particle diameter {:.4e} m",
+                        extent[k], 2.0 * r
+                    )));
+                }
+                x[k] = if hi > lo {
+                    rng.random_range(lo..hi)
+                } else {
+                    lo
+                };
+            }
+            let c = cell_of(&x);
+            let mut free = true;
+            'search: for i in c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1) {
+                for j in c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1) {
+                    for k in c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1) {
+                        for &m in &grid[(i * dims[1] + j) * dims[2] + k] {
+                            let (y, s) = placed[m as usize];
+                            if (x - y).norm_squared() < (r + s) * (r + s) {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[(c[0] * dims[1] + c[1]) * dims[2] + c[2]].push(placed.len() as u32);
+                placed.push((x, r));
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            let solid: f64 = placed
+                .iter()
+                .map(|(_, r)| super::shape::sphere_volume(*r))
+                .sum();
+            return Err(FexdemError::BadInput(format!(
+                "[particles] generate: could place only {n} of {} spheres in the box (solid fraction {:.3} reached); enlarge `box` or reduce `n`",
+                spec.count,
+                solid / (extent.x * extent.y * extent.z)
+            )));
+        }
+    }
+    Ok(sort_along_cells(placed, spec.lower, cell))
+}
+
+/// Order particles by their cell on a grid of side `cell`, z-order
+/// (Morton) over the cells, so that contact partners sit close in memory.
+pub fn sort_along_cells(
+    mut spheres: Vec<(Vector3<f64>, f64)>,
+    lower: Vector3<f64>,
+    cell: f64,
+) -> Vec<(Vector3<f64>, f64)> {
+    let key = |x: &Vector3<f64>| -> u64 {
+        let c = [0, 1, 2].map(|k| (((x[k] - lower[k]) / cell).max(0.0) as u64).min(0x1f_ffff));
+        morton(c)
+    };
+    spheres.sort_by_key(|(x, _)| key(x));
+    spheres
+}
+
+/// Interleave the bits of three 21-bit cell coordinates.
+fn morton(c: [u64; 3]) -> u64 {
+    let spread = |mut v: u64| {
+        v &= 0x1f_ffff;
+        v = (v | v << 32) & 0x1f00000000ffff;
+        v = (v | v << 16) & 0x1f0000ff0000ff;
+        v = (v | v << 8) & 0x100f00f00f00f00f;
+        v = (v | v << 4) & 0x10c30c30c30c30c3;
+        v = (v | v << 2) & 0x1249249249249249;
+        v
+    };
+    spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2
+}

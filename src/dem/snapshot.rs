@@ -1,0 +1,117 @@
+//! The bridge from the engine to the stress module: the read-only
+//! [`StressInput`] of the current state, at the force instant n
+//! (positions x_n, forces F_n, accelerations a_n, and the synchronous
+//! velocities v_n = v_{n+1/2} − a_n Δt/2, Ω_n likewise).
+
+use super::shape::second_moment_from_inertia;
+use super::system::DemSystem;
+use crate::stress::input::{
+    ExternalContact, ExternalSource, InternalContact, ParticleView, StressInput, WallView,
+};
+use nalgebra::{Matrix3, Vector3};
+
+/// Where the RVE volume and centre come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StressOverrides {
+    /// `[stress] volume` (m³).
+    pub volume: Option<f64>,
+    /// `[stress] origin` (m).
+    pub origin: Option<Vector3<f64>>,
+}
+
+impl DemSystem {
+    /// The stress view of the current state.
+    pub fn stress_input(&self, overrides: &StressOverrides) -> StressInput {
+        let p = &self.particles;
+        let particles = (0..p.len())
+            .map(|i| {
+                let rotation = p.orientation[i].to_rotation_matrix();
+                let inertia = rotation.matrix()
+                    * Matrix3::from_diagonal(&p.inertia[i])
+                    * rotation.matrix().transpose();
+                let volume = p.mass[i] / self.materials[p.material[i]].density;
+                ParticleView {
+                    position: p.position[i],
+                    mass: p.mass[i],
+                    volume,
+                    chi: second_moment_from_inertia(&inertia),
+                    inertia,
+                    velocity: self.velocity_now(i),
+                    acceleration: p.acceleration[i],
+                    angular_velocity: self.angular_velocity_now(i),
+                    angular_acceleration: p.angular_acceleration[i],
+                    contact_resultant: p.force[i],
+                    net_force: p.acceleration[i] * p.mass[i],
+                }
+            })
+            .collect();
+        let mut internal = Vec::new();
+        for (k, r) in self.contacts.result.iter().enumerate() {
+            if r.overlap <= 0.0 {
+                continue;
+            }
+            let (a, b) = (
+                self.neighbours.pair_i[k] as usize,
+                self.neighbours.pair_j[k] as usize,
+            );
+            let branch = p.position[b] - p.position[a];
+            let normal = branch.normalize();
+            internal.push(InternalContact {
+                a,
+                b,
+                force: r.force,
+                branch,
+                point: p.position[a] + normal * (p.radius[a] - 0.5 * r.overlap),
+                normal,
+            });
+        }
+        let mut external = Vec::new();
+        let n_walls = self.walls.len();
+        for (slot, r) in self.wall_results.iter().enumerate() {
+            if r.overlap <= 0.0 {
+                continue;
+            }
+            let (i, w) = (slot / n_walls, slot % n_walls);
+            let wall = &self.walls[w];
+            let s = wall.signed_distance(&p.position[i]);
+            external.push(ExternalContact {
+                particle: i,
+                force: r.force,
+                point: p.position[i] - wall.normal * s,
+                source: ExternalSource::Wall(w),
+            });
+        }
+        for load in &self.loads {
+            external.push(ExternalContact {
+                particle: load.particle,
+                force: load.force,
+                point: p.position[load.particle] + load.offset,
+                source: ExternalSource::Load,
+            });
+        }
+        let specimen = self.specimen_box();
+        let walls = (0..n_walls)
+            .map(|w| WallView {
+                point: self.walls[w].point,
+                normal: self.walls[w].normal,
+                area: self.wall_area_in(w, &specimen),
+                force: self.walls[w].force,
+            })
+            .collect();
+        let (lower, upper) = specimen;
+        let extent: Vector3<f64> = upper - lower;
+        StressInput {
+            time: self.time,
+            step: self.step,
+            particles,
+            internal,
+            external,
+            walls,
+            volume: overrides
+                .volume
+                .unwrap_or(extent.x.max(0.0) * extent.y.max(0.0) * extent.z.max(0.0)),
+            origin: overrides.origin.unwrap_or((lower + upper) * 0.5),
+            gravity: self.gravity,
+        }
+    }
+}

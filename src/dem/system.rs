@@ -1,0 +1,615 @@
+//! The DEM system of one RVE: particles, walls, loads and contacts, and one
+//! time step of the central-difference scheme.
+//!
+//! A step is: drift the positions of the previous step (x_n = x_{n−1} +
+//! Δt v_{n−1/2}), move the walls, evaluate all forces at x_n (contact damping
+//! uses v_{n−1/2}), then kick the velocities to n+1/2 (eq. 29). After a step
+//! the state is *at the force instant n*: positions, forces and
+//! accelerations belong to step n, which is when stresses are evaluated.
+
+use super::boundary::load::AppliedLoad;
+use super::boundary::wall::{Wall, WallMotion};
+use super::broadphase::NeighbourList;
+use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use super::contact::sphere::sphere_sphere;
+use super::contact::{PairContacts, PairResult};
+use super::integrate;
+use super::material::{Material, PairLaw};
+use super::particles::Particles;
+use crate::error::{FexdemError, Result};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+/// Overlap beyond this fraction of the smaller radius stops the run.
+pub const MAX_OVERLAP_RATIO: f64 = 0.05;
+/// The time step may not exceed this fraction of the critical step
+/// 2 sqrt(m*/k_n) of the stiffest live contact (DESIGN.md).
+pub const CRITICAL_STEP_FRACTION: f64 = 0.3;
+
+/// Pairs per parallel task in the force loop.
+const PAIR_CHUNK: usize = 2048;
+
+#[derive(Clone, Debug)]
+pub struct DemSystem {
+    pub particles: Particles,
+    pub materials: Vec<Material>,
+    /// Particle–particle laws, `pair_laws[a * n_materials + b]`.
+    pub pair_laws: Vec<PairLaw>,
+    /// Particle–wall laws, `wall_laws[(w * n_materials) + particle material]`.
+    pub wall_laws: Vec<PairLaw>,
+    pub walls: Vec<Wall>,
+    pub loads: Vec<AppliedLoad>,
+    /// Gravitational acceleration (m/s²).
+    pub gravity: Vector3<f64>,
+    /// Background damping α (1/s) of eq. (29).
+    pub background_damping: f64,
+    /// Time step Δt (s).
+    pub dt: f64,
+    /// Accept a Δt beyond the contact-stiffness limit.
+    pub force_dt: bool,
+    /// Completed steps and simulated time (s) of the force instant.
+    pub step: u64,
+    pub time: f64,
+    pub neighbours: NeighbourList,
+    pub contacts: PairContacts,
+    /// Tangential history of particle–wall contacts, `[i * n_walls + w]`.
+    pub wall_history: Vec<Vector3<f64>>,
+    /// Particle–wall results of this step, `[i * n_walls + w]`.
+    pub wall_results: Vec<PairResult>,
+    /// The kick of the current step is done and its drift is still due.
+    pub drift_pending: bool,
+    /// Box outside which a particle has "left the domain" (m).
+    pub domain: (Vector3<f64>, Vector3<f64>),
+    /// Energy guard: kinetic energy at the start plus every energy the
+    /// walls and loads can have fed in since (J); gravity's bound is added
+    /// when checking.
+    pub energy_budget: f64,
+}
+
+impl DemSystem {
+    /// Number of walls.
+    pub fn n_walls(&self) -> usize {
+        self.walls.len()
+    }
+
+    /// Prepare contact storage after particles and walls are set up.
+    pub fn initialise(&mut self) {
+        let n = self.particles.len();
+        let slots = n * self.walls.len();
+        self.wall_history = vec![Vector3::zeros(); slots];
+        self.wall_results = vec![PairResult::default(); slots];
+        for i in 0..n {
+            if self.particles.fixed[i] {
+                self.particles.velocity[i] = Vector3::zeros();
+                self.particles.angular_velocity[i] = Vector3::zeros();
+            }
+        }
+        self.neighbours.pair_i.clear();
+        self.neighbours.pair_j.clear();
+        self.energy_budget = self.kinetic_energy();
+    }
+
+    /// Advance one time step (see the module doc).
+    pub fn step(&mut self) -> Result<()> {
+        if self.drift_pending {
+            integrate::drift(&mut self.particles, self.dt);
+            self.move_walls();
+            self.step += 1;
+            self.time += self.dt;
+        }
+        self.compute_forces()?;
+        self.update_servos();
+        integrate::kick(
+            &mut self.particles,
+            self.gravity,
+            self.background_damping,
+            self.dt,
+        );
+        self.drift_pending = true;
+        self.check_state()
+    }
+
+    /// Forces at the current positions without moving anything (a stress
+    /// probe of a fixed configuration, `steps = 0`): accelerations from the
+    /// force balance, velocities unchanged.
+    pub fn evaluate_only(&mut self) -> Result<()> {
+        self.compute_forces()?;
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.fixed[i] {
+                continue;
+            }
+            p.acceleration[i] =
+                p.force[i] / p.mass[i] + self.gravity - p.velocity[i] * self.background_damping;
+            p.angular_acceleration[i] = p.torque[i].component_div(&p.inertia[i])
+                - p.angular_velocity[i] * self.background_damping;
+        }
+        self.drift_pending = false;
+        Ok(())
+    }
+
+    /// Velocity of particle i at the force instant (m/s).
+    pub fn velocity_now(&self, i: usize) -> Vector3<f64> {
+        if self.drift_pending {
+            self.particles.velocity_at_force_instant(i, self.dt)
+        } else {
+            self.particles.velocity[i]
+        }
+    }
+
+    /// Angular velocity of particle i at the force instant (rad/s).
+    pub fn angular_velocity_now(&self, i: usize) -> Vector3<f64> {
+        if self.drift_pending {
+            self.particles.angular_velocity_at_force_instant(i, self.dt)
+        } else {
+            self.particles.angular_velocity[i]
+        }
+    }
+
+    fn move_walls(&mut self) {
+        let work: f64 = self
+            .walls
+            .iter()
+            .map(|w| w.force.dot(&w.velocity).abs() * self.dt)
+            .sum();
+        let load_work: f64 = self
+            .loads
+            .iter()
+            .map(|l| l.force.dot(&self.particles.velocity[l.particle]).abs() * self.dt)
+            .sum();
+        self.energy_budget += work + load_work;
+        for w in &mut self.walls {
+            w.point += w.velocity * self.dt;
+        }
+    }
+
+    /// All forces and torques of step n at the current positions.
+    fn compute_forces(&mut self) -> Result<()> {
+        let p = &self.particles;
+        if self.neighbours.needs_rebuild(&p.position) {
+            let old_i = std::mem::take(&mut self.neighbours.pair_i);
+            let old_j = std::mem::take(&mut self.neighbours.pair_j);
+            self.neighbours.build(&p.position, &p.radius);
+            self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
+        }
+        self.pair_forces();
+        self.wall_forces();
+        self.accumulate()
+    }
+
+    /// The parallel pair loop: each pair writes only its own slots.
+    fn pair_forces(&mut self) {
+        let p = &self.particles;
+        let n_materials = self.materials.len();
+        let laws = &self.pair_laws;
+        let dt = self.dt;
+        let (pi, pj) = (&self.neighbours.pair_i, &self.neighbours.pair_j);
+        self.contacts
+            .history
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
+            .enumerate()
+            .for_each(|(c, (history, result))| {
+                let base = c * PAIR_CHUNK;
+                for k in 0..history.len() {
+                    let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
+                    let (ri, rj) = (p.radius[i], p.radius[j]);
+                    let branch = p.position[j] - p.position[i];
+                    let Some(geometry) = sphere_sphere(branch, ri, rj) else {
+                        history[k] = Vector3::zeros();
+                        result[k] = PairResult::default();
+                        continue;
+                    };
+                    let n = geometry.normal;
+                    let arm_i = n * (ri - 0.5 * geometry.overlap);
+                    let arm_j = -n * (rj - 0.5 * geometry.overlap);
+                    let velocity_i = p.velocity[i] + p.angular_velocity[i].cross(&arm_i);
+                    let velocity_j = p.velocity[j] + p.angular_velocity[j].cross(&arm_j);
+                    let mass_effective = effective_mass(p, i, j);
+                    let kinematics = ContactKinematics {
+                        overlap: geometry.overlap,
+                        normal: n,
+                        relative_velocity: velocity_j - velocity_i,
+                        radius_effective: ri * rj / (ri + rj),
+                        mass_effective,
+                    };
+                    let law = &laws[p.material[i] * n_materials + p.material[j]];
+                    let f = hertz_mindlin(&kinematics, law, &mut history[k], dt);
+                    result[k] = PairResult {
+                        force: f.force,
+                        torque_i: arm_i.cross(&f.force),
+                        torque_j: arm_j.cross(&(-f.force)),
+                        overlap: geometry.overlap,
+                        normal_force: f.normal_force,
+                        tangential_force: f.tangential_force,
+                        normal_stiffness: f.normal_stiffness,
+                        mass_effective,
+                    };
+                }
+            });
+    }
+
+    /// Particle–wall contacts, in parallel over particles.
+    fn wall_forces(&mut self) {
+        let n_walls = self.walls.len();
+        if n_walls == 0 {
+            return;
+        }
+        let p = &self.particles;
+        let walls = &self.walls;
+        let n_materials = self.materials.len();
+        let laws = &self.wall_laws;
+        let dt = self.dt;
+        self.wall_history
+            .par_chunks_mut(n_walls)
+            .zip(self.wall_results.par_chunks_mut(n_walls))
+            .enumerate()
+            .for_each(|(i, (history, result))| {
+                for (w, wall) in walls.iter().enumerate() {
+                    let s = wall.signed_distance(&p.position[i]);
+                    let overlap = p.radius[i] - s;
+                    if overlap <= 0.0 {
+                        history[w] = Vector3::zeros();
+                        result[w] = PairResult::default();
+                        continue;
+                    }
+                    // Body A = particle, body B = wall; normal from A to B.
+                    let n = -wall.normal;
+                    let arm = n * s;
+                    let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
+                    let kinematics = ContactKinematics {
+                        overlap,
+                        normal: n,
+                        relative_velocity: wall.velocity - velocity_particle,
+                        radius_effective: p.radius[i],
+                        mass_effective: p.mass[i],
+                    };
+                    let law = &laws[w * n_materials + p.material[i]];
+                    let f = hertz_mindlin(&kinematics, law, &mut history[w], dt);
+                    result[w] = PairResult {
+                        force: f.force,
+                        torque_i: arm.cross(&f.force),
+                        torque_j: Vector3::zeros(),
+                        overlap,
+                        normal_force: f.normal_force,
+                        tangential_force: f.tangential_force,
+                        normal_stiffness: f.normal_stiffness,
+                        mass_effective: p.mass[i],
+                    };
+                }
+            });
+    }
+
+    /// Add pair, wall and load results to the particles in a fixed order,
+    /// and check overlaps and the stable time step on the way.
+    fn accumulate(&mut self) -> Result<()> {
+        let p = &mut self.particles;
+        for f in p.force.iter_mut() {
+            *f = Vector3::zeros();
+        }
+        for t in p.torque.iter_mut() {
+            *t = Vector3::zeros();
+        }
+        let mut stiffest: Option<(f64, String, f64, f64)> = None;
+        let mut note_stiffness = |r: &PairResult, what: &dyn Fn() -> String| {
+            let ratio = r.normal_stiffness / r.mass_effective;
+            if stiffest.as_ref().is_none_or(|s| ratio > s.0) {
+                stiffest = Some((ratio, what(), r.overlap, r.normal_stiffness));
+            }
+        };
+        for (k, r) in self.contacts.result.iter().enumerate() {
+            if r.overlap <= 0.0 {
+                continue;
+            }
+            let (i, j) = (
+                self.neighbours.pair_i[k] as usize,
+                self.neighbours.pair_j[k] as usize,
+            );
+            let smaller = p.radius[i].min(p.radius[j]);
+            if r.overlap > MAX_OVERLAP_RATIO * smaller {
+                return Err(FexdemError::Simulation(format!(
+                    "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius {:.3e} m (time step too large or loading too fast)",
+                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smaller
+                )));
+            }
+            note_stiffness(r, &|| format!("particles {i} and {j}"));
+            p.force[i] += r.force;
+            p.force[j] -= r.force;
+            p.torque[i] += r.torque_i;
+            p.torque[j] += r.torque_j;
+        }
+        let n_walls = self.walls.len();
+        for wall in &mut self.walls {
+            wall.force = Vector3::zeros();
+            wall.stiffness = 0.0;
+            wall.contacts = 0;
+        }
+        for (slot, r) in self.wall_results.iter().enumerate() {
+            if r.overlap <= 0.0 {
+                continue;
+            }
+            let (i, w) = (slot / n_walls, slot % n_walls);
+            if r.overlap > MAX_OVERLAP_RATIO * p.radius[i] {
+                return Err(FexdemError::Simulation(format!(
+                    "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius {:.3e} m (particle passed through the wall, or the wall moves too fast)",
+                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, p.radius[i]
+                )));
+            }
+            note_stiffness(r, &|| format!("particle {i} and wall {w}"));
+            p.force[i] += r.force;
+            p.torque[i] += r.torque_i;
+            let wall = &mut self.walls[w];
+            wall.force -= r.force;
+            wall.stiffness += r.normal_stiffness;
+            wall.contacts += 1;
+        }
+        for load in &self.loads {
+            p.force[load.particle] += load.force;
+            p.torque[load.particle] += load.torque();
+        }
+        if let Some((ratio, who, overlap, stiffness)) = stiffest {
+            let critical = 2.0 / ratio.sqrt();
+            if !self.force_dt && self.dt > CRITICAL_STEP_FRACTION * critical {
+                return Err(FexdemError::Simulation(format!(
+                    "step {}: the contact between {who} (overlap {overlap:.3e} m, Hertz stiffness k_n = {stiffness:.3e} N/m) has the critical central-difference step 2 sqrt(m*/k_n) = {critical:.3e} s; dt = {:.3e} s exceeds {CRITICAL_STEP_FRACTION} x that. Reduce [run] dt or set force_dt = true",
+                    self.step, self.dt
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// NaN/Inf, particles outside the domain, energy blow-up.
+    fn check_state(&self) -> Result<()> {
+        let p = &self.particles;
+        let (lower, upper) = self.domain;
+        let bad = (0..p.len()).into_par_iter().find_first(|&i| {
+            let x = &p.position[i];
+            let v = &p.velocity[i];
+            let finite = x.iter().chain(v.iter()).all(|c| c.is_finite())
+                && p.angular_velocity[i].iter().all(|c| c.is_finite());
+            !finite || (0..3).any(|k| x[k] < lower[k] || x[k] > upper[k])
+        });
+        if let Some(i) = bad {
+            let x = p.position[i];
+            let cause = if x.iter().chain(p.velocity[i].iter()).all(|c| c.is_finite()) {
+                format!(
+                    "left the domain [{:.4e}, {:.4e}, {:.4e}] – [{:.4e}, {:.4e}, {:.4e}] at position ({:.4e}, {:.4e}, {:.4e})",
+                    lower.x, lower.y, lower.z, upper.x, upper.y, upper.z, x.x, x.y, x.z
+                )
+            } else {
+                "has a non-finite (NaN/Inf) position or velocity".to_string()
+            };
+            return Err(FexdemError::Simulation(format!(
+                "step {}: particle {i} {cause}",
+                self.step
+            )));
+        }
+        if self.step.is_multiple_of(64) {
+            let energy = self.kinetic_energy();
+            let supplied = self.energy_budget + self.gravity_energy_bound();
+            if energy > 2.0 * supplied + 1e-30 {
+                let (worst, _) = (0..p.len())
+                    .map(|i| (i, p.mass[i] * p.velocity[i].norm_squared()))
+                    .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
+                return Err(FexdemError::Simulation(format!(
+                    "step {}: kinetic energy {energy:.3e} J exceeds twice the energy the boundaries and gravity can have supplied ({:.3e} J): the system is blowing up (fastest particle {worst}, speed {:.3e} m/s)",
+                    self.step, supplied, p.velocity[worst].norm()
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// Translational plus rotational kinetic energy (J) at the stored velocities.
+    pub fn kinetic_energy(&self) -> f64 {
+        let p = &self.particles;
+        (0..p.len())
+            .map(|i| {
+                0.5 * p.mass[i] * p.velocity[i].norm_squared()
+                    + 0.5
+                        * p.angular_velocity[i]
+                            .component_mul(&p.inertia[i])
+                            .dot(&p.angular_velocity[i])
+            })
+            .sum()
+    }
+
+    /// The most energy gravity can release inside the domain (J).
+    fn gravity_energy_bound(&self) -> f64 {
+        let (lower, upper) = self.domain;
+        let span = (upper - lower).abs().dot(&self.gravity.abs());
+        self.particles.mass.iter().sum::<f64>() * span
+    }
+
+    /// Set the velocity of servo walls from this step's forces.
+    pub fn update_servos(&mut self) {
+        if !self.has_servo() {
+            return;
+        }
+        let specimen = self.specimen_box();
+        let areas: Vec<f64> = (0..self.walls.len())
+            .map(|w| self.wall_area_in(w, &specimen))
+            .collect();
+        for (wall, area) in self.walls.iter_mut().zip(areas) {
+            wall.servo_update(area, self.dt);
+        }
+    }
+
+    /// The box enclosed by the axis-aligned walls; along an axis without a
+    /// pair of walls, the extent of the particles (for an open top: from the
+    /// floor to the highest particle top).
+    pub fn specimen_box(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let p = &self.particles;
+        let mut lower = Vector3::repeat(f64::INFINITY);
+        let mut upper = Vector3::repeat(f64::NEG_INFINITY);
+        for i in 0..p.len() {
+            lower = lower.inf(&(p.position[i] - Vector3::repeat(p.radius[i])));
+            upper = upper.sup(&(p.position[i] + Vector3::repeat(p.radius[i])));
+        }
+        if p.is_empty() {
+            lower = Vector3::zeros();
+            upper = Vector3::zeros();
+        }
+        for wall in &self.walls {
+            if let Some((axis, sign)) = axis_of(&wall.normal) {
+                if sign > 0.0 {
+                    lower[axis] = wall.point[axis];
+                } else {
+                    upper[axis] = wall.point[axis];
+                }
+            }
+        }
+        (lower, upper)
+    }
+
+    /// Area of wall `w` (m²): given, or the face of the specimen box.
+    pub fn wall_area(&self, w: usize) -> f64 {
+        self.wall_area_in(w, &self.specimen_box())
+    }
+
+    /// Area of wall `w` (m²) for a known specimen box.
+    pub fn wall_area_in(&self, w: usize, specimen: &(Vector3<f64>, Vector3<f64>)) -> f64 {
+        let wall = &self.walls[w];
+        if let Some(area) = wall.area {
+            return area;
+        }
+        let (lower, upper) = specimen;
+        match axis_of(&wall.normal) {
+            Some((axis, _)) => (0..3)
+                .filter(|&k| k != axis)
+                .map(|k| (upper[k] - lower[k]).max(0.0))
+                .product(),
+            None => 0.0,
+        }
+    }
+
+    /// True when a wall is servo-controlled.
+    pub fn has_servo(&self) -> bool {
+        self.walls
+            .iter()
+            .any(|w| matches!(w.motion, WallMotion::Servo { .. }))
+    }
+
+    /// Number of contacts of each particle (particle and wall contacts).
+    pub fn contact_counts(&self) -> Vec<u32> {
+        let mut count = vec![0u32; self.particles.len()];
+        for (k, r) in self.contacts.result.iter().enumerate() {
+            if r.overlap > 0.0 {
+                count[self.neighbours.pair_i[k] as usize] += 1;
+                count[self.neighbours.pair_j[k] as usize] += 1;
+            }
+        }
+        let n_walls = self.walls.len();
+        for (slot, r) in self.wall_results.iter().enumerate() {
+            if r.overlap > 0.0 {
+                count[slot / n_walls] += 1;
+            }
+        }
+        count
+    }
+}
+
+/// m* of two particles; a fixed particle counts as infinitely heavy.
+#[inline]
+fn effective_mass(p: &Particles, i: usize, j: usize) -> f64 {
+    match (p.fixed[i], p.fixed[j]) {
+        (true, false) => p.mass[j],
+        (false, true) => p.mass[i],
+        _ => p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
+    }
+}
+
+/// The coordinate axis a unit normal lies along, with its sign.
+pub fn axis_of(normal: &Vector3<f64>) -> Option<(usize, f64)> {
+    (0..3).find_map(|k| {
+        let others = (0..3).filter(|&m| m != k).all(|m| normal[m].abs() < 1e-12);
+        (others && normal[k].abs() > 0.0).then(|| (k, normal[k].signum()))
+    })
+}
+
+impl DemSystem {
+    /// A system with the given particles, materials and walls, each pair of
+    /// materials using the first material's friction and damping (walls: the
+    /// particle material's `wall_friction`), no gravity, no background
+    /// damping, skin 0.25 r_min. For programmatic set-ups (bench, tests);
+    /// configs go through `config::build`.
+    pub fn new(
+        particles: Particles,
+        materials: Vec<Material>,
+        walls: Vec<Wall>,
+        dt: f64,
+    ) -> DemSystem {
+        let n_materials = materials.len();
+        let mut pair_laws = Vec::with_capacity(n_materials * n_materials);
+        for a in &materials {
+            for b in &materials {
+                pair_laws.push(PairLaw::new(a, b, a.friction, a.damping));
+            }
+        }
+        let mut wall_laws = Vec::new();
+        for wall in &walls {
+            for m in &materials {
+                let friction = wall.friction.unwrap_or(m.wall_friction);
+                wall_laws.push(PairLaw::new(
+                    m,
+                    &materials[wall.material],
+                    friction,
+                    m.damping,
+                ));
+            }
+        }
+        let skin = 0.25 * particles.min_radius();
+        let mut lower = Vector3::repeat(f64::INFINITY);
+        let mut upper = Vector3::repeat(f64::NEG_INFINITY);
+        for x in &particles.position {
+            lower = lower.inf(x);
+            upper = upper.sup(x);
+        }
+        let margin = 10.0 * (upper - lower).max().max(1.0);
+        let mut system = DemSystem {
+            particles,
+            materials,
+            pair_laws,
+            wall_laws,
+            walls,
+            loads: Vec::new(),
+            gravity: Vector3::zeros(),
+            background_damping: 0.0,
+            dt,
+            force_dt: false,
+            step: 0,
+            time: 0.0,
+            neighbours: NeighbourList::new(skin),
+            contacts: PairContacts::default(),
+            wall_history: Vec::new(),
+            wall_results: Vec::new(),
+            drift_pending: false,
+            domain: (
+                lower - Vector3::repeat(margin),
+                upper + Vector3::repeat(margin),
+            ),
+            energy_budget: 0.0,
+        };
+        system.initialise();
+        system
+    }
+
+    /// Forget velocities, accelerations and contact history (a packing
+    /// restarted "from rest, without history"), keeping positions.
+    pub fn reset_motion(&mut self) {
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            p.velocity[i] = Vector3::zeros();
+            p.angular_velocity[i] = Vector3::zeros();
+            p.acceleration[i] = Vector3::zeros();
+            p.angular_acceleration[i] = Vector3::zeros();
+        }
+        self.drift_pending = false;
+        self.step = 0;
+        self.time = 0.0;
+        self.initialise();
+        self.contacts = PairContacts::default();
+        self.neighbours = NeighbourList::new(self.neighbours.skin);
+    }
+}
