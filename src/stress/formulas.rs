@@ -45,12 +45,16 @@
 //!   reading: `(1/V)[Σ_E f^e ⊗ (x^e − x0) + Σ_p m_p g ⊗ (x_p − x0)]`.
 //! * **Eq. (13)** (modified De Saxcé) reuses the static identity (12) inside a
 //!   dynamic formula. Chree's exact average (eq. 7) is
-//!   `Drescher − (1/V) Σ_p [m_p (a^p − g) ⊗ (x_p − x0) + N^p]`, which equals
-//!   `nicot_modified` when m_p a^p = F^p + m_p g. Eq. (13) as printed,
-//!   `bagi − (1/V) Σ_p (m_p (x_p − x0) ⊗ a^p + (N^p)ᵀ)`, differs from the
-//!   transpose of that exact average by `(1/V) Σ_p m_p (x_p − x0) ⊗ a^p`
-//!   (it counts the linear inertia twice: once hidden in Bagi, once
-//!   explicitly). It is implemented as printed; at rest it equals Bagi.
+//!   `Drescher − (1/V) Σ_p [m_p (a^p − g) ⊗ (x_p − x0) + N^p]`, which by
+//!   eq. (6) equals `nicot_modified` when m_p a^p = F^p + m_p g (no
+//!   background damping). Eq. (13) as printed,
+//!   `bagi − (1/V) Σ_p (m_p (x_p − x0) ⊗ a^p + (N^p)ᵀ)`, differs from it by
+//!   `(1/V) Σ_p m_p (x_p − x0) ⊗ a^p` (the linear inertia is counted twice:
+//!   once hidden in Bagi, once explicitly) plus, when the particles' spin
+//!   changes, `(1/V) Σ_p (N^pᵀ − N^p)` (its inertial integral is written in
+//!   the transposed `x ⊗ a` orientation; that skew term vanishes only when
+//!   no spin angular momentum changes, J dΩ + Ω × J Ω = 0). It is
+//!   implemented as printed; at rest it equals Bagi.
 //!
 //! [`ParticleView`]: super::input::ParticleView
 

@@ -1,0 +1,230 @@
+//! Analytic lattice stresses and the Cauchy check.
+//!
+//! All forces here are exact equilibria built by hand, so the closed forms
+//! hold to round-off: sums of at most a few thousand terms of equal
+//! magnitude, relative float error ~1e-14; tolerance 1e-12.
+
+mod stress_common;
+
+use std::collections::HashMap;
+
+use fexdem::stress::formulas::all_tensors;
+use fexdem::stress::input::StressInput;
+use fexdem::stress::{evaluate, FORMULA_KEYS};
+use stress_common::*;
+
+const TOL: f64 = 1e-12;
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= TOL * a.abs().max(b.abs())
+}
+
+/// Simple cubic n×n×n array of equal spheres (radius r) in a wall box of
+/// side L = 2 n r, every contact (internal and wall) carrying the normal
+/// force F.
+///
+/// Bagi, σ_xx: the internal contacts along x are n²(n − 1), each with
+/// f ⊗ l = (−F)(2r); the wall contacts on the two x walls are 2n², each with
+/// f = ±F, l^e = ∓r, so f l^e = −F r. Hence
+/// V σ_xx = −2rF n²(n − 1) − 2n² F r = −2 r F n³, and with V = L³ = 8n³r³,
+/// σ_xx = −F / (4 r²) = −n² F / L². Off-diagonal: every f ∥ l, so 0.
+/// Weber misses the 2n² wall gaps: σ_xx = −n² F / L² · (n − 1) / n.
+#[test]
+fn simple_cubic_bagi_and_weber_closed_forms() {
+    for n in [1usize, 2, 3, 5] {
+        let (r, f) = (1.5e-3, 0.05);
+        let input = cubic_lattice([n; 3], r, [f; 3]);
+        let t = all_tensors(&input);
+        let l = 2.0 * n as f64 * r;
+        let bagi = -((n * n) as f64) * f / (l * l);
+        let weber = bagi * (n - 1) as f64 / n as f64;
+        for i in 0..3 {
+            assert!(
+                close(t.bagi[(i, i)], bagi),
+                "n={n}: bagi {}",
+                t.bagi[(i, i)]
+            );
+            assert!(
+                (t.weber[(i, i)] - weber).abs() <= TOL * bagi.abs(),
+                "n={n}: weber"
+            );
+            for j in 0..3 {
+                if i != j {
+                    assert!(t.bagi[(i, j)].abs() <= TOL * bagi.abs());
+                }
+            }
+        }
+    }
+}
+
+/// Anisotropic squeeze of an n_x × n_y × n_z array: all contacts along axis
+/// k carry F_k. By the count above σ_kk = −F_k / (4 r²) for Bagi, and, the
+/// specimen being weightless and in equilibrium, Drescher = static
+/// equivalence = Bagi (eq. 6 with F^p = 0; eq. 12 with g = 0), and the
+/// dynamic formulas reduce to their static parts (all at rest).
+#[test]
+fn anisotropic_squeeze_all_static_formulas_agree() {
+    let (r, forces) = (2e-3, [0.3, 0.1, 0.2]);
+    let input = cubic_lattice([4, 3, 2], r, forces);
+    let t = all_tensors(&input);
+    for (k, f) in forces.iter().enumerate() {
+        assert!(close(t.bagi[(k, k)], -f / (4.0 * r * r)));
+    }
+    let scale = t.bagi.norm();
+    for (key, s) in t.entries() {
+        if key == "weber" || key == "nicot" {
+            continue; // miss the boundary-radius gaps
+        }
+        assert!(
+            (s - t.bagi).norm() <= TOL * scale,
+            "{key} differs from bagi"
+        );
+    }
+}
+
+/// Cauchy check: σ · n of Bagi equals the traction measured on each wall,
+/// force on the wall / area. For the x = 0 wall (n = +x into the specimen)
+/// the n_y n_z contacts push it with −F_x each: traction −F_x n_y n_z /
+/// (L_y L_z) x̂ = −F_x/(4r²) x̂ = σ_xx x̂ = σ n. Weber's σ · n misses the
+/// gaps and fails the check by the factor (n_x − 1)/n_x.
+#[test]
+fn cauchy_check_bagi_normal_traction_equals_wall_traction() {
+    let (r, forces) = (1e-3, [0.3, 0.1, 0.2]);
+    let input = cubic_lattice([4, 3, 5], r, forces);
+    let report = evaluate(&input);
+    assert_eq!(report.walls.len(), 6);
+    for w in &report.walls {
+        let traction = w.traction.expect("positive area");
+        let bagi = w.sigma_n.bagi;
+        let weber = w.sigma_n.weber;
+        let scale = V3::from(traction).norm();
+        assert!(scale > 0.0);
+        assert!(
+            (V3::from(bagi) - V3::from(traction)).norm() <= TOL * scale,
+            "wall {}",
+            w.id
+        );
+        assert!((V3::from(weber) - V3::from(traction)).norm() > 0.1 * scale);
+        for key in FORMULA_KEYS {
+            assert!(w.sigma_n.get(key).is_some());
+        }
+    }
+}
+
+/// Uniform periodic lattice: `sites` in units of half the cubic cell side
+/// a, repeated m times per axis in a periodic cell of side m a; every pair
+/// at one of the `offsets` (half-cell units, one of each ± pair) is a
+/// contact carrying the compressive normal force F; branch vectors are
+/// taken through the periodic images. No walls, no external contacts.
+fn periodic_lattice(
+    sites: &[[i64; 3]],
+    offsets: &[[i64; 3]],
+    a: f64,
+    m: i64,
+    f: f64,
+) -> StressInput {
+    let period = 2 * m; // in half-cell units
+    let cell = m as f64 * a;
+    let mut input = empty_input(cell.powi(3), V3::repeat(cell / 2.0), V3::zeros());
+    let mut index = HashMap::new();
+    for i in 0..m {
+        for j in 0..m {
+            for k in 0..m {
+                for s in sites {
+                    let h = [2 * i + s[0], 2 * j + s[1], 2 * k + s[2]];
+                    index.insert(h, input.particles.len());
+                    let x = V3::new(h[0] as f64, h[1] as f64, h[2] as f64) * (a / 2.0);
+                    input.particles.push(sphere(x, 1.0, 1.0));
+                }
+            }
+        }
+    }
+    let mut sorted: Vec<_> = index.iter().map(|(h, i)| (*h, *i)).collect();
+    sorted.sort_by_key(|(_, i)| *i);
+    for (h, a_idx) in sorted {
+        for o in offsets {
+            let nb = [0, 1, 2].map(|d| (h[d] + o[d]).rem_euclid(period));
+            let b_idx = index[&nb];
+            let branch = V3::new(o[0] as f64, o[1] as f64, o[2] as f64) * (a / 2.0);
+            let normal = branch.normalize();
+            let xa = input.particles[a_idx].position;
+            input.internal.push(fexdem::stress::input::InternalContact {
+                a: a_idx,
+                b: b_idx,
+                force: -normal * f,
+                branch,
+                point: xa + branch / 2.0,
+                normal,
+            });
+        }
+    }
+    input
+}
+
+/// Closed forms for uniform lattices: per cubic cell of volume a³ there are
+/// N_cell Z / 2 contacts, each with f ⊗ l = −2rF n ⊗ n; by cubic symmetry
+/// Σ n ⊗ n over them is (N_cell Z / 6) I. So σ = −2rF N_cell Z / (6 a³) I.
+/// * BCC: N_cell = 2, Z = 8, touching along ⟨111⟩: a = 4r/√3 →
+///   σ = −(16/3) r F · 3√3/(64 r³) I = −√3 F / (4 r²) I.
+/// * FCC: N_cell = 4, Z = 12, touching along ⟨110⟩: a = 2√2 r →
+///   σ = −16 r F / (16√2 r³) I = −F / (√2 r²) I.
+/// * SC (check of the builder): N_cell = 1, Z = 6, a = 2r → −F/(4r²) I.
+///
+/// With no external contacts Bagi = Weber.
+#[test]
+fn periodic_sc_bcc_fcc_closed_forms() {
+    let (r, f) = (1e-3, 0.7);
+    let sc_offsets = [[2, 0, 0], [0, 2, 0], [0, 0, 2]];
+    let bcc_offsets = [[1, 1, 1], [1, 1, -1], [1, -1, 1], [1, -1, -1]];
+    let fcc_offsets = [
+        [1, 1, 0],
+        [1, -1, 0],
+        [1, 0, 1],
+        [1, 0, -1],
+        [0, 1, 1],
+        [0, 1, -1],
+    ];
+    // (name, sites, contact offsets, cell side a, closed-form sigma_ii)
+    type Case<'a> = (&'a str, Vec<[i64; 3]>, &'a [[i64; 3]], f64, f64);
+    let cases: [Case; 3] = [
+        (
+            "sc",
+            vec![[0, 0, 0]],
+            &sc_offsets,
+            2.0 * r,
+            -f / (4.0 * r * r),
+        ),
+        (
+            "bcc",
+            vec![[0, 0, 0], [1, 1, 1]],
+            &bcc_offsets,
+            4.0 * r / 3f64.sqrt(),
+            -3f64.sqrt() * f / (4.0 * r * r),
+        ),
+        (
+            "fcc",
+            vec![[0, 0, 0], [1, 1, 0], [1, 0, 1], [0, 1, 1]],
+            &fcc_offsets,
+            2.0 * 2f64.sqrt() * r,
+            -f / (2f64.sqrt() * r * r),
+        ),
+    ];
+    for (name, sites, offsets, a, sigma) in cases {
+        for m in [2i64, 3] {
+            let input = periodic_lattice(&sites, offsets, a, m, f);
+            // the branch vectors have the touching length 2r
+            assert!(input
+                .internal
+                .iter()
+                .all(|c| (c.branch.norm() - 2.0 * r).abs() < 1e-15));
+            let t = all_tensors(&input);
+            let expected = M3::identity() * sigma;
+            assert!(
+                rel(&t.bagi, &expected, 0.0) <= TOL,
+                "{name} m={m}: {}",
+                t.bagi
+            );
+            assert!(rel(&t.weber, &expected, 0.0) <= TOL, "{name} m={m}");
+        }
+    }
+}
