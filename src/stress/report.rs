@@ -255,17 +255,17 @@ pub fn format_table(report: &StressReport) -> String {
     let _ = writeln!(s, "  difference {}", vec3(&m.difference));
     for w in &report.walls {
         let _ = writeln!(s, "\nwall {} (area {:.6e} m^2)", w.id, w.area);
-        let _ = writeln!(s, "  force (N)              {}", vec3(&w.force));
+        let _ = writeln!(s, "  force on wall (N)               {}", vec3(&w.force));
         match &w.traction {
             Some(t) => {
-                let _ = writeln!(s, "  traction (Pa)          {}", vec3(t));
+                let _ = writeln!(s, "  traction = force/area (Pa)      {}", vec3(t));
             }
             None => {
-                let _ = writeln!(s, "  traction (Pa)          undefined (zero area)");
+                let _ = writeln!(s, "  traction = force/area (Pa)      undefined (zero area)");
             }
         }
         for (key, v) in w.sigma_n.entries() {
-            let _ = writeln!(s, "  {:<22} {}", format!("{key} . n (Pa)"), vec3(v));
+            let _ = writeln!(s, "  {:<31} {}", format!("{key} sigma.n (Pa)"), vec3(v));
         }
     }
     let ke = &report.kinetic_energy;
