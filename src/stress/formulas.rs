@@ -29,10 +29,19 @@
 //! # Instant of evaluation
 //!
 //! `a^p`, `Omega^p` and `dOmega^p` must be taken at the instant of the forces
-//! (step n of the central-difference scheme): `a^p = F_n / m` from the force
-//! balance of that step, and `Omega^p` the step-n angular velocity (the
-//! average of the two half-step velocities for the central-difference
-//! state). The stress module takes them as given in [`ParticleView`].
+//! f_n (step n of the central-difference scheme, eq. 29), never from finite
+//! differences of stored velocities:
+//! * `a^p_n = (F^p_n + m_p g − damping_n) / m_p`, the acceleration the
+//!   integrator applies in that step (`net_force = m_p a^p_n`);
+//! * the scheme stores `v_{n−1/2}` and `v_{n+1/2}`; the step-n velocities are
+//!   their mean, `v_n = (v_{n−1/2} + v_{n+1/2}) / 2`, likewise `Omega_n`;
+//! * `dOmega_n = J⁻¹ (T_n − Omega_n × J Omega_n)` in the global frame (for a
+//!   sphere simply `T_n / J`), `T_n` the contact torque about the centroid.
+//!
+//! With these, a run without background damping satisfies
+//! `de_saxce = nicot_modifiedᵀ` and the moments of eq. (23) balance to
+//! round-off. The stress module takes the values as given in
+//! [`ParticleView`].
 //!
 //! # Two printed inconsistencies of the paper
 //!

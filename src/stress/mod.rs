@@ -22,6 +22,7 @@ pub mod validate;
 pub use per_formula::{PerFormula, FORMULA_KEYS};
 pub use region::{restrict_to_region, RegionError};
 pub use report::{
-    evaluate, format_table, history_columns, history_values, StressReport, TensorReport,
+    evaluate, evaluate_checked, format_table, history_columns, history_values, StressReport,
+    TensorReport,
 };
 pub use validate::InputError;

@@ -12,6 +12,7 @@ use super::diagnostics as diag;
 use super::formulas::FormulaTerms;
 use super::input::StressInput;
 pub use super::per_formula::{PerFormula, FORMULA_KEYS};
+use super::validate::InputError;
 
 /// One formula's tensor and its scalar measures.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -164,6 +165,13 @@ pub fn evaluate(input: &StressInput) -> StressReport {
         },
         unbalanced_force_ratio: diag::unbalanced_force_ratio(input),
     }
+}
+
+/// [`evaluate`] after [`StressInput::validate`]: the entry point for inputs
+/// from outside the engine (a `state.json`, a user-built view).
+pub fn evaluate_checked(input: &StressInput) -> Result<StressReport, InputError> {
+    input.validate()?;
+    Ok(evaluate(input))
 }
 
 /// Component suffixes of the `history.csv` tensor columns, with their
