@@ -228,3 +228,171 @@ fn periodic_sc_bcc_fcc_closed_forms() {
         }
     }
 }
+
+/// A finite cubic block of a lattice in a wall box. Sites are integer
+/// triples (i, j, k) in [0, K]³ in units of the layer spacing h accepted by
+/// `is_site`; centroids x = h (i, j, k) + r, walls on the six planes at
+/// distance r from the outer layers (box side L = K h + 2r, origin at the
+/// centre). Every internal contact (pairs at the `offsets`, one of each ±
+/// pair) carries the compressive normal force F. The walls (frictionless)
+/// then equilibrate the block: a particle not on a boundary layer of axis d
+/// has its neighbours along d in mirror pairs, so its d-resultant vanishes;
+/// a particle on such a layer gets the wall force that cancels it.
+fn walled_block(
+    is_site: fn([i64; 3]) -> bool,
+    offsets: &[[i64; 3]],
+    h: f64,
+    r: f64,
+    k_max: i64,
+    f: f64,
+) -> StressInput {
+    let side = k_max as f64 * h + 2.0 * r;
+    let mut input = empty_input(side.powi(3), V3::repeat(side / 2.0), V3::zeros());
+    let mut index = HashMap::new();
+    let mut coords = Vec::new();
+    for i in 0..=k_max {
+        for j in 0..=k_max {
+            for k in 0..=k_max {
+                if is_site([i, j, k]) {
+                    index.insert([i, j, k], coords.len());
+                    coords.push([i, j, k]);
+                    let x = V3::new(i as f64, j as f64, k as f64) * h + V3::repeat(r);
+                    input.particles.push(sphere(x, r, 2650.0));
+                }
+            }
+        }
+    }
+    for (a, c) in coords.iter().enumerate() {
+        for o in offsets {
+            let nb = [c[0] + o[0], c[1] + o[1], c[2] + o[2]];
+            if let Some(&b) = index.get(&nb) {
+                let normal =
+                    (input.particles[b].position - input.particles[a].position).normalize();
+                let contact = contact(&input, a, b, r, r, -normal * f);
+                input.internal.push(contact);
+            }
+        }
+    }
+    for axis in 0..3 {
+        let e = V3::ith(axis, 1.0);
+        for (plane, normal) in [(0.0, e), (side, -e)] {
+            input.walls.push(fexdem::stress::input::WallView {
+                point: e * plane,
+                normal,
+                area: side * side,
+                force: V3::zeros(),
+            });
+        }
+    }
+    accumulate_resultants(&mut input);
+    for (p, c) in coords.iter().enumerate() {
+        for axis in 0..3 {
+            let e = V3::ith(axis, 1.0);
+            let x = input.particles[p].position;
+            let resultant = input.particles[p].contact_resultant[axis];
+            if c[axis] == 0 {
+                wall_contact(&mut input, p, 2 * axis, x - e * r, -e * resultant);
+            } else if c[axis] == k_max {
+                wall_contact(&mut input, p, 2 * axis + 1, x + e * r, -e * resultant);
+            }
+        }
+    }
+    accumulate_resultants(&mut input);
+    input
+}
+
+/// Face- and body-centred cubic blocks between walls, against closed forms.
+///
+/// FCC: sites with i + j + k even, layer spacing h = a/2 = √2 r, K even
+/// (K = 2 is one cubic cell). An x-inclined contact has f_x l_x =
+/// −F h²/(2r) = −F r. Between two consecutive x-layers (one with j + k even,
+/// one odd) each grid edge of the (K+1)² layer grid is one contact:
+/// 2K(K+1) contacts, each pushing a boundary particle with F/√2 along x,
+/// which the wall returns. So
+/// V σ_xx = −F r · 2K²(K+1) − 2 · r · (F/√2) · 2K(K+1) = −2 F r K (K+1)(K+√2),
+/// and with L = r (√2 K + 2) = √2 r (K + √2),
+/// σ_xx = −F K (K+1) / (√2 r² (K+√2)²) → −F/(√2 r²) (periodic FCC) as K → ∞.
+/// Weber keeps only the first term: −F K² (K+1) / (√2 r² (K+√2)³).
+///
+/// BCC: sites with i, j, k all even or all odd, h = a/2 = 2r/√3, K even.
+/// f_x l_x = −F h²/(2r) = −(2/3) F r; each odd-layer site has 4 neighbours
+/// in each adjacent even layer: (K/2)² · 4 = K² contacts per layer pair,
+/// each giving F/√3 along x at the walls. So
+/// V σ_xx = −(2/3) F r K³ − 2 r (F/√3) K² = −(2/3) F r K² (K + √3), and
+/// with L = (2r/√3)(K + √3), σ_xx = −√3 F K² / (4 r² (K+√3)²)
+/// → −√3 F/(4r²) as K → ∞. Weber: −√3 F K³ / (4 r² (K+√3)³).
+///
+/// Both stresses are isotropic by the cubic symmetry of the block. The
+/// block is weightless and in equilibrium, so Drescher = Bagi, and the
+/// Cauchy check holds on every wall.
+#[test]
+fn walled_fcc_and_bcc_blocks_closed_forms() {
+    let (r, f) = (1e-3, 0.4);
+    let s2 = 2f64.sqrt();
+    let s3 = 3f64.sqrt();
+    let fcc_offsets = [
+        [1, 1, 0],
+        [1, -1, 0],
+        [1, 0, 1],
+        [1, 0, -1],
+        [0, 1, 1],
+        [0, 1, -1],
+    ];
+    let bcc_offsets = [[1, 1, 1], [1, 1, -1], [1, -1, 1], [1, -1, -1]];
+    let fcc_site: fn([i64; 3]) -> bool = |c| (c[0] + c[1] + c[2]) % 2 == 0;
+    let bcc_site: fn([i64; 3]) -> bool =
+        |c| c.iter().all(|x| x % 2 == 0) || c.iter().all(|x| x % 2 == 1);
+    for k in [2i64, 4, 6] {
+        let kf = k as f64;
+        let fcc_bagi = -f * kf * (kf + 1.0) / (s2 * r * r * (kf + s2).powi(2));
+        let fcc_weber = -f * kf * kf * (kf + 1.0) / (s2 * r * r * (kf + s2).powi(3));
+        let bcc_bagi = -s3 * f * kf * kf / (4.0 * r * r * (kf + s3).powi(2));
+        let bcc_weber = -s3 * f * kf.powi(3) / (4.0 * r * r * (kf + s3).powi(3));
+        let cases = [
+            (
+                "fcc",
+                walled_block(fcc_site, &fcc_offsets, s2 * r, r, k, f),
+                fcc_bagi,
+                fcc_weber,
+            ),
+            (
+                "bcc",
+                walled_block(bcc_site, &bcc_offsets, 2.0 * r / s3, r, k, f),
+                bcc_bagi,
+                bcc_weber,
+            ),
+        ];
+        for (name, input, bagi, weber) in cases {
+            // preconditions: touching contacts, every particle in equilibrium
+            assert!(input
+                .internal
+                .iter()
+                .all(|c| (c.branch.norm() - 2.0 * r).abs() < 1e-15));
+            for p in &input.particles {
+                assert!(
+                    p.contact_resultant.norm() <= 1e-14 * f,
+                    "{name} K={k}: not in equilibrium"
+                );
+            }
+            let t = all_tensors(&input);
+            assert!(
+                rel(&t.bagi, &(M3::identity() * bagi), 0.0) <= TOL,
+                "{name} K={k}: {} vs {bagi}",
+                t.bagi
+            );
+            assert!(
+                rel(&t.weber, &(M3::identity() * weber), 0.0) <= TOL,
+                "{name} K={k}: weber"
+            );
+            assert!(
+                rel(&t.drescher, &t.bagi, 0.0) <= TOL,
+                "{name} K={k}: drescher"
+            );
+            let report = evaluate(&input);
+            for w in &report.walls {
+                let traction = V3::from(w.traction.unwrap());
+                assert!((V3::from(w.sigma_n.bagi) - traction).norm() <= TOL * traction.norm());
+            }
+        }
+    }
+}
