@@ -286,13 +286,13 @@ fn walled_block(
     }
     accumulate_resultants(&mut input);
     for (p, c) in coords.iter().enumerate() {
-        for axis in 0..3 {
+        for (axis, &layer) in c.iter().enumerate() {
             let e = V3::ith(axis, 1.0);
             let x = input.particles[p].position;
             let resultant = input.particles[p].contact_resultant[axis];
-            if c[axis] == 0 {
+            if layer == 0 {
                 wall_contact(&mut input, p, 2 * axis, x - e * r, -e * resultant);
-            } else if c[axis] == k_max {
+            } else if layer == k_max {
                 wall_contact(&mut input, p, 2 * axis + 1, x + e * r, -e * resultant);
             }
         }
