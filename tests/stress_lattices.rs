@@ -396,3 +396,138 @@ fn walled_fcc_and_bcc_blocks_closed_forms() {
         }
     }
 }
+
+/// The paper's section 5.1 (cases 1 and 2): an n×n planar square matrix of
+/// spheres (radius r, centres in the plane z = r) loaded by a constant
+/// inward force F on each boundary sphere (corner spheres: one along each
+/// face normal, at the surface point facing out), and the same matrix with
+/// (n − 1)² small spheres of radius (√2 − 1) r filling the holes, each
+/// squeezed by its four neighbours with a force G. The stress must not
+/// depend on the filling ("the stress is objective and independent of
+/// density"): in equilibrium Bagi = Drescher (eq. 6), which sees only the
+/// unchanged boundary loads.
+///
+/// Equilibrium by hand: a small sphere has four equal diagonal forces
+/// (balanced); an interior large sphere has four small neighbours (balanced)
+/// and equal links on both sides; a boundary sphere on the x = 0 face has
+/// two small neighbours pushing it out with √2 G along x, so the x-links of
+/// an interior row carry F − √2 G; the rows (and columns) on the boundary
+/// see one small neighbour per corner sphere, so they carry F − G/√2.
+///
+/// Closed form: each of the n rows carries ±F at x^e − x0 = ∓L/2, so
+/// V σ_xx = −n F L; with L = 2 n r and V = L² · 2r (the slab one diameter
+/// thick), σ_xx = σ_yy = −n F L / V = −F / (4 r²); σ_zz and shear 0.
+#[test]
+fn planar_matrix_stress_is_independent_of_filling() {
+    let (n, r, f) = (10usize, 5e-3, 0.05);
+    let (length, s2) = (2.0 * n as f64 * r, 2f64.sqrt());
+    let volume = length * length * 2.0 * r;
+    let expected = -(n as f64) * f * length / volume;
+    assert!((expected + f / (4.0 * r * r)).abs() <= 1e-12 * expected.abs());
+    for g in [0.0, 0.01, 0.03] {
+        let origin = V3::new(length / 2.0, length / 2.0, r);
+        let mut input = empty_input(volume, origin, V3::zeros());
+        let large = |i: usize, j: usize| i * n + j;
+        for i in 0..n {
+            for j in 0..n {
+                let x = V3::new((2 * i + 1) as f64 * r, (2 * j + 1) as f64 * r, r);
+                input.particles.push(sphere(x, r, 2650.0));
+            }
+        }
+        let link = |k: usize| {
+            if k == 0 || k + 1 == n {
+                f - g / s2
+            } else {
+                f - s2 * g
+            }
+        };
+        for i in 0..n {
+            for j in 0..n {
+                if i + 1 < n {
+                    let c = contact(
+                        &input,
+                        large(i, j),
+                        large(i + 1, j),
+                        r,
+                        r,
+                        -V3::x() * link(j),
+                    );
+                    input.internal.push(c);
+                }
+                if j + 1 < n {
+                    let c = contact(
+                        &input,
+                        large(i, j),
+                        large(i, j + 1),
+                        r,
+                        r,
+                        -V3::y() * link(i),
+                    );
+                    input.internal.push(c);
+                }
+            }
+        }
+        let rs = (s2 - 1.0) * r;
+        if g > 0.0 {
+            for i in 0..n - 1 {
+                for j in 0..n - 1 {
+                    let x = V3::new((2 * i + 2) as f64 * r, (2 * j + 2) as f64 * r, r);
+                    input.particles.push(sphere(x, rs, 2650.0));
+                    let s = input.particles.len() - 1;
+                    for (a, b) in [(i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)] {
+                        let l = large(a, b);
+                        let normal = (x - input.particles[l].position).normalize();
+                        let c = contact(&input, l, s, r, rs, -normal * g);
+                        input.internal.push(c);
+                    }
+                }
+            }
+        }
+        for i in 0..n {
+            for j in 0..n {
+                let p = large(i, j);
+                let x = input.particles[p].position;
+                for (axis, k) in [(0usize, i), (1, j)] {
+                    let e = V3::ith(axis, 1.0);
+                    for (edge, inward) in [(0, 1.0), (n - 1, -1.0)] {
+                        if k == edge {
+                            input.external.push(fexdem::stress::input::ExternalContact {
+                                particle: p,
+                                force: e * (inward * f),
+                                point: x - e * (inward * r),
+                                source: fexdem::stress::input::ExternalSource::Load,
+                            });
+                        }
+                    }
+                }
+            }
+        }
+        accumulate_resultants(&mut input);
+        for (p, particle) in input.particles.iter().enumerate() {
+            assert!(
+                particle.contact_resultant.norm() <= 1e-15,
+                "G={g}: particle {p} not in equilibrium"
+            );
+        }
+        let count = if g > 0.0 {
+            n * n + (n - 1) * (n - 1)
+        } else {
+            n * n
+        };
+        assert_eq!(input.particles.len(), count); // 100 and 181 as in the paper
+        let t = all_tensors(&input);
+        let sigma = M3::from_diagonal(&V3::new(expected, expected, 0.0));
+        assert!(
+            (t.bagi - sigma).norm() <= TOL * expected.abs(),
+            "G={g}: {}",
+            t.bagi
+        );
+        // the internal force network does change with the filling: an
+        // interior x-link carries F − √2 G
+        let interior = input
+            .internal
+            .iter()
+            .find(|c| c.a == large(1, 1) && c.b == large(2, 1));
+        assert_eq!(interior.unwrap().force, -V3::x() * (f - s2 * g));
+    }
+}
