@@ -6,7 +6,9 @@
 //!   tractions, void ratio, coordination, fabric, energies;
 //! * [`report`]: [`evaluate`] → [`StressReport`] (`stress.json`), the
 //!   `history.csv` formula columns and a terminal table;
-//! * [`region`]: a sub-box of a state as an RVE of its own.
+//! * [`region`]: a sub-box of a state as an RVE of its own;
+//! * [`validate`]: index/finiteness checks for inputs from outside the
+//!   engine ([`evaluate_checked`] = validate + evaluate).
 //!
 //! The module knows nothing of the DEM engine: `chi` and inertia arrive in
 //! the global frame (spheres and ellipsoids alike) and periodic branch
