@@ -2,6 +2,7 @@
 
 pub mod bench;
 pub mod rve;
+pub mod stress;
 
 use crate::error::{FexdemError, Result};
 use clap::{Parser, Subcommand};
@@ -21,6 +22,8 @@ pub struct Cli {
 pub enum Command {
     /// Run one DEM RVE (deposition, compression, impact, ...) and report its stress.
     Rve(rve::RveArgs),
+    /// All stress formulas of a saved state.json (optionally of a sub-region).
+    Stress(stress::StressArgs),
     /// Time the DEM engine on a settled dense packing (particle-steps/s/core).
     Bench(bench::BenchArgs),
 }
@@ -29,6 +32,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Rve(args) => rve::run(&args),
+        Command::Stress(args) => stress::run(&args),
         Command::Bench(args) => bench::run(&args),
     }
 }

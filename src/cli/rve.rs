@@ -39,6 +39,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
         );
     }
     let mut header: Vec<String> = ["step", "time"].map(String::from).to_vec();
+    header.extend(crate::stress::history_columns());
     header.extend(
         [
             "kinetic_energy",
@@ -61,14 +62,14 @@ pub fn run(args: &RveArgs) -> Result<()> {
     let bar = super::progress_bar(spec.scenario.step_estimate(), args.quiet);
     let stress = spec.stress;
     let mut observe = |system: &DemSystem| -> Result<()> {
-        let input = system.stress_input(&stress);
-        let solid: f64 = input.particles.iter().map(|p| p.volume).sum();
-        let mut row = vec![
-            system.kinetic_energy(),
-            system.unbalanced_force_ratio().unwrap_or(f64::NAN),
-            2.0 * input.internal.len() as f64 / input.particles.len().max(1) as f64,
-            (input.volume - solid) / solid,
-        ];
+        let report = crate::stress::evaluate(&system.stress_input(&stress));
+        let mut row = crate::stress::history_values(&report);
+        row.extend([
+            report.kinetic_energy.total,
+            report.unbalanced_force_ratio.unwrap_or(f64::NAN),
+            report.coordination.unwrap_or(f64::NAN),
+            report.void_ratio.unwrap_or(f64::NAN),
+        ]);
         row.extend(wall_values(system));
         let mut line = format!("{},{}", system.step, number(system.time));
         for v in row {
@@ -97,11 +98,13 @@ pub fn run(args: &RveArgs) -> Result<()> {
     }
     let system = &spec.system;
     write_file(&out.file("particles.csv"), &particles_csv(system))?;
-    let state = SavedState::of(system, system.stress_input(&spec.stress));
-    let json = serde_json::to_string(&state).map_err(|e| {
-        crate::error::FexdemError::Other(format!("cannot serialise the state: {e}"))
-    })?;
-    write_file(&out.file("state.json"), &json)?;
+    let input = system.stress_input(&spec.stress);
+    let report = crate::stress::evaluate(&input);
+    write_file(&out.file("stress.json"), &to_json(&report)?)?;
+    write_file(
+        &out.file("state.json"),
+        &to_json(&SavedState::of(system, input))?,
+    )?;
     let dir = out.finish()?;
     if !args.quiet {
         eprintln!(
@@ -113,4 +116,10 @@ pub fn run(args: &RveArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// Pretty JSON of a report or state.
+pub fn to_json<T: serde::Serialize>(value: &T) -> Result<String> {
+    serde_json::to_string_pretty(value)
+        .map_err(|e| crate::error::FexdemError::Other(format!("cannot serialise to JSON: {e}")))
 }

@@ -3,7 +3,7 @@
 
 use super::schema::*;
 use crate::dem::boundary::load::AppliedLoad;
-use crate::dem::boundary::wall::{Wall, WallMotion};
+use crate::dem::boundary::wall::{Wall, WallMotion, DEFAULT_SERVO_GAIN};
 use crate::dem::broadphase::NeighbourList;
 use crate::dem::contact::PairContacts;
 use crate::dem::material::{Damping, Material, PairLaw};
@@ -583,7 +583,7 @@ fn motion_of(file: &str, key: &str, motion: &Option<MotionSection>) -> Result<Wa
                 }
                 Ok(WallMotion::Servo {
                     stress,
-                    gain: positive(file, &format!("{key}.motion.gain"), t.gain.unwrap_or(0.05))?,
+                    gain: positive(file, &format!("{key}.motion.gain"), t.gain.unwrap_or(DEFAULT_SERVO_GAIN))?,
                     max_velocity: positive(file, &format!("{key}.motion.max_velocity"), t.max_velocity.unwrap_or(0.1))?,
                 })
             }

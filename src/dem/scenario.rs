@@ -13,7 +13,7 @@
 //! * `impact` — the oedometer at a high strain rate (default 250 /s to
 //!   25 % axial strain, the paper's HSR impact).
 
-use super::boundary::wall::{Wall, WallMotion};
+use super::boundary::wall::{Wall, WallMotion, DEFAULT_SERVO_GAIN};
 use super::system::{axis_of, DemSystem};
 use crate::config::schema::ScenarioSection;
 use crate::error::{FexdemError, Result};
@@ -230,7 +230,7 @@ impl Scenario {
                         WallMotion::Servo {
                             gain, max_velocity, ..
                         } => (gain, max_velocity),
-                        _ => (0.05, 0.1),
+                        _ => (DEFAULT_SERVO_GAIN, 0.05),
                     };
                     w.motion = WallMotion::Servo {
                         stress: *pressure_start,

@@ -1,5 +1,5 @@
 //! Packing files: `x,y,z,r[,a,b,c,qw,qx,qy,qz]` with a header line, `#`
-//! comments allowed. Errors name the file, the line and what was expected.
+//! comments allowed (or a run's `particles.csv`). Errors name the file, the line and what was expected.
 
 use crate::dem::particles::{ParticleSeed, Particles};
 use crate::error::{FexdemError, Result};
@@ -18,37 +18,48 @@ pub fn read_packing(path: &Path, material: usize) -> Result<Vec<ParticleSeed>> {
     parse_packing(&text, &path.display().to_string(), material)
 }
 
-/// Parse packing CSV text (see the module doc).
+/// Parse packing CSV text (see the module doc). The header names the
+/// columns; `x,y,z,r` are required, other columns (`id`, velocities, ... as
+/// in an `rve` run's `particles.csv`) are ignored, so a finished run's
+/// `particles.csv` can be the packing of the next one. Without a header the
+/// columns are `x,y,z,r`.
 pub fn parse_packing(text: &str, file: &str, material: usize) -> Result<Vec<ParticleSeed>> {
     let bad =
         |line: usize, what: String| FexdemError::BadInput(format!("{file}: line {line}: {what}"));
     let mut seeds = Vec::new();
-    let mut header_seen = false;
+    let mut columns: Option<[usize; 4]> = None;
+    let mut width = 4;
     for (k, raw) in text.lines().enumerate() {
         let line = k + 1;
         let content = raw.split('#').next().unwrap_or("").trim();
         if content.is_empty() {
             continue;
         }
-        if !header_seen {
-            header_seen = true;
+        if columns.is_none() {
             if content
                 .chars()
                 .next()
                 .is_some_and(|c| c.is_ascii_alphabetic())
             {
-                let columns: Vec<&str> = content.split(',').map(|c| c.trim()).collect();
-                if columns.len() < 4 || columns[..4] != ["x", "y", "z", "r"] {
-                    return Err(bad(
-                        line,
-                        format!(
-                            "expected the header `x,y,z,r[,a,b,c,qw,qx,qy,qz]`, got `{content}`"
-                        ),
-                    ));
+                let names: Vec<&str> = content.split(',').map(|c| c.trim()).collect();
+                let find = |name: &str| names.iter().position(|n| *n == name);
+                match (find("x"), find("y"), find("z"), find("r")) {
+                    (Some(x), Some(y), Some(z), Some(r)) => columns = Some([x, y, z, r]),
+                    _ => {
+                        return Err(bad(
+                            line,
+                            format!(
+                                "the header must name the columns x, y, z and r, got `{content}`"
+                            ),
+                        ))
+                    }
                 }
+                width = names.len();
                 continue;
             }
+            columns = Some([0, 1, 2, 3]);
         }
+        let [cx, cy, cz, cr] = columns.unwrap_or([0, 1, 2, 3]);
         let values: Vec<f64> = content
             .split(',')
             .enumerate()
@@ -69,30 +80,24 @@ pub fn parse_packing(text: &str, file: &str, material: usize) -> Result<Vec<Part
                     })
             })
             .collect::<Result<_>>()?;
-        if values.len() != 4 && values.len() != 11 {
+        if values.len() != width {
             return Err(bad(
                 line,
                 format!(
-                    "expected 4 columns (x,y,z,r) or 11 (x,y,z,r,a,b,c,qw,qx,qy,qz), got {}",
+                    "expected {width} columns as in the header, got {}",
                     values.len()
                 ),
             ));
         }
-        let radius = values[3];
-        if values.len() == 11 && radius == 0.0 {
-            return Err(bad(
-                line,
-                "ellipsoids (r = 0 with semi-axes) are not available yet".into(),
-            ));
-        }
+        let radius = values[cr];
         if radius <= 0.0 {
-            return Err(bad(line, format!("radius must be positive, got {radius}")));
+            return Err(bad(line, format!("radius must be positive, got {radius} (ellipsoids, r = 0, are not available yet)")));
         }
         if seeds.len() >= MAX_ROWS {
             return Err(bad(line, format!("more than {MAX_ROWS} particles")));
         }
         seeds.push(ParticleSeed {
-            position: Vector3::new(values[0], values[1], values[2]),
+            position: Vector3::new(values[cx], values[cy], values[cz]),
             radius,
             orientation: UnitQuaternion::identity(),
             velocity: Vector3::zeros(),

@@ -8,11 +8,19 @@
 //!
 //! Servo control (smooth, after the classical PFC servo): the normal speed
 //! into the specimen is `v = α (σ_target − σ) A / (Σk_n Δt)`, the fraction α
-//! (`gain`, default 0.05) of the stress error the contacts' current Hertz
-//! stiffness `Σk_n` would remove in one step, limited to `max_velocity`.
-//! Without contacts the wall approaches at `max_velocity`.
+//! (`gain`) of the stress error the contacts' current Hertz stiffness `Σk_n`
+//! would remove in one step, limited to `max_velocity`. Without contacts the
+//! wall approaches at `max_velocity`. The servo must be much slower than the
+//! packing: a Hertz contact between mm grains rings with a period of ~20
+//! steps and a stress wave crosses a specimen of ten grains in a few hundred,
+//! so α = 0.002 (a time constant of 500 steps) is the default; α ≥ 0.05
+//! couples the controller to the contact oscillations and the wall stress
+//! then fluctuates by tens of percent.
 
 use nalgebra::Vector3;
+
+/// Default servo gain α (fraction of the stress error removed per step).
+pub const DEFAULT_SERVO_GAIN: f64 = 0.002;
 
 /// How a wall moves.
 #[derive(Clone, Debug, PartialEq)]
