@@ -1,0 +1,375 @@
+//! Ellipsoid–ellipsoid narrow phase: penetration depth by minimising the
+//! support function of the Minkowski difference over the unit sphere.
+//!
+//! For a unit direction `u` (from A towards B) the *overlap along u* is
+//!
+//! `δ(u) = h_A(u) + h_B(-u) = sqrt(uᵀ M_A u) + sqrt(uᵀ M_B u) - u·d`   (m),
+//!
+//! `M = R A² Rᵀ`, `d = x_B - x_A`. Its gradient is `∇δ = p_A - p_B` with
+//! `p_A = s_A(u)`, `p_B = s_B(-u)` the support points, so the stationarity
+//! condition on the sphere (tangential part of `∇δ` zero) is exactly the
+//! common-normal condition: outward normals `u` at `p_A` and `-u` at `p_B`
+//! and `p_A - p_B ∥ u`. The minimum `δ* = min_|u|=1 δ(u)` is the signed
+//! penetration depth: positive overlap when the bodies intersect (minimum
+//! translation distance), minus the gap when they are apart; any `u` with
+//! `δ(u) < 0` is a separating axis.
+//!
+//! The Riemannian Hessian in the tangent basis `(t1, t2)` of `u` is
+//! `H = W_A(u) + W_B(-u) - δ(u) I`, with `W` the tensors of principal radii
+//! of curvature at the support points ([`super::curvature::radii_tensor`]);
+//! it is positive definite whenever the overlap is smaller than the smallest
+//! radius of curvature sum, which is always the case for DEM overlaps.
+
+use super::curvature::{tangent_basis, Sym2};
+use super::shape::EllipsoidPose;
+use nalgebra::{Matrix3, Vector2, Vector3};
+use thiserror::Error;
+
+/// Convergence: the iteration stops after a Newton step shorter than this
+/// angle (rad). Newton converges quadratically, so the remaining angular
+/// error is ~ (a/c)³ × 1e-18 rad and the overlap error ~ R × (angle)², far
+/// below 1e-12 m on mm grains.
+pub const ANGLE_TOLERANCE: f64 = 1e-9;
+/// Newton iterations per start before giving up on that start.
+pub const MAX_ITERATIONS: u32 = 40;
+/// Largest rotation of the normal in one step (rad), a trust radius.
+const MAX_STEP: f64 = 0.5;
+/// Below this step length (rad) with a positive definite Hessian the
+/// iteration is in its quadratic region and the line search is skipped
+/// (the decrease of δ would be below round-off).
+const QUADRATIC_REGION: f64 = 1e-6;
+/// Armijo sufficient-decrease constant and maximal backtracking halvings.
+const ARMIJO: f64 = 1e-4;
+const MAX_HALVINGS: u32 = 40;
+
+/// A resolved ellipsoid–ellipsoid contact (global frame, SI units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EllipsoidContact {
+    /// Common unit normal, from A towards B (outward normal of A at `point_a`).
+    pub normal: Vector3<f64>,
+    /// Overlap δ > 0 (m): penetration depth along `normal`, `(p_A - p_B)·n`.
+    pub overlap: f64,
+    /// Contact point: middle of the overlap, `(p_A + p_B)/2` (m).
+    pub point: Vector3<f64>,
+    /// Deepest point of A inside B: support point of A along `normal` (m).
+    pub point_a: Vector3<f64>,
+    /// Deepest point of B inside A: support point of B along `-normal` (m).
+    pub point_b: Vector3<f64>,
+    /// Principal relative curvatures `1/R' ≥ 1/R''` (1/m): eigenvalues of
+    /// `K = S_A + S_B` in the common tangent plane.
+    pub relative_curvatures: [f64; 2],
+    /// Hertz effective radius `R* = sqrt(R' R'') = 1/sqrt(det K)` (m).
+    pub radius_effective: f64,
+    /// Newton iterations used (all starts together).
+    pub iterations: u32,
+}
+
+/// Why the narrow phase could not resolve a pair. Never returned for a
+/// pair it resolved: a wrong normal is never reported silently.
+#[derive(Clone, Copy, Debug, PartialEq, Error)]
+pub enum ContactFailure {
+    /// A centre, an orientation or an iterate is NaN or infinite.
+    #[error("ellipsoid contact: non-finite centre, orientation or iterate")]
+    NonFinite,
+    /// Newton did not meet the angle tolerance from any start.
+    #[error(
+        "ellipsoid contact: Newton did not converge in {iterations} iterations \
+         (last step {last_step:.3e} rad, overlap estimate {overlap_estimate:.3e} m)"
+    )]
+    NotConverged {
+        iterations: u32,
+        last_step: f64,
+        overlap_estimate: f64,
+    },
+    /// The line search found no decrease of δ(u) along a descent direction.
+    #[error(
+        "ellipsoid contact: line search stalled after {iterations} iterations \
+         (overlap estimate {overlap_estimate:.3e} m)"
+    )]
+    LineSearchStalled {
+        iterations: u32,
+        overlap_estimate: f64,
+    },
+    /// The iteration stopped at a point that is not a minimum of δ(u)
+    /// (Hessian not positive definite): overlap comparable to the radii of
+    /// curvature, far outside the DEM regime.
+    #[error("ellipsoid contact: stationary point is not a minimum (overlap {overlap_estimate:.3e} m, too deep)")]
+    NotAMinimum { overlap_estimate: f64 },
+}
+
+/// Outcome of [`ellipsoid_contact`].
+#[must_use]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactResult {
+    /// No overlap (a separating axis was found, or the minimum overlap is ≤ 0).
+    Separated,
+    /// Overlapping, with the resolved contact geometry.
+    Touching(EllipsoidContact),
+    /// The method failed; the engine must stop with this reason.
+    Failed(ContactFailure),
+}
+
+/// Cheap conservative rejection before the narrow phase: `false` only when
+/// A and B are certainly farther apart than `margin` (m). Tests the bounding
+/// spheres, then the support functions along the centre line (a separating
+/// axis test: `δ(u0) < -margin` with `u0 = d/|d|` proves a gap > margin).
+#[inline]
+pub fn may_touch(a: &EllipsoidPose, b: &EllipsoidPose, margin: f64) -> bool {
+    let d = b.center - a.center;
+    let dist2 = d.norm_squared();
+    let reach = a.shape.bounding_radius() + b.shape.bounding_radius() + margin;
+    if dist2 > reach * reach {
+        return false;
+    }
+    if dist2 == 0.0 {
+        return true;
+    }
+    let u = d / dist2.sqrt();
+    overlap_along(&a.m, &b.m, &d, &u) >= -margin
+}
+
+/// Overlap along the unit direction `u`: `δ(u) = sqrt(uᵀM_A u) + sqrt(uᵀM_B u) - u·d` (m).
+#[inline]
+fn overlap_along(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
+    u.dot(&(ma * u)).sqrt() + u.dot(&(mb * u)).sqrt() - u.dot(d)
+}
+
+/// Everything the Newton step and the final answer need at one `u`.
+struct Evaluation {
+    overlap: f64,
+    /// `p_A - x_A` and `p_B - x_B` (m).
+    offset_a: Vector3<f64>,
+    offset_b: Vector3<f64>,
+    t1: Vector3<f64>,
+    t2: Vector3<f64>,
+    /// Tangential gradient `Tᵀ (p_A - p_B)` (m).
+    gradient: Vector2<f64>,
+    radii_a: Sym2,
+    radii_b: Sym2,
+}
+
+impl Evaluation {
+    /// Riemannian Hessian `W_A + W_B - δ I` (m).
+    fn hessian(&self) -> Sym2 {
+        self.radii_a.add(&self.radii_b).shift(-self.overlap)
+    }
+
+    /// Move along the tangent step and project back onto the sphere.
+    fn retract(&self, u: &Vector3<f64>, step: &Vector2<f64>) -> Vector3<f64> {
+        (u + self.t1 * step.x + self.t2 * step.y).normalize()
+    }
+}
+
+/// Radii tensor `Tᵀ M T / h - (Tᵀ M u)(Tᵀ M u)ᵀ / h³` given `mu = M u`, `h = sqrt(uᵀ M u)`.
+#[inline]
+fn radii(
+    m: &Matrix3<f64>,
+    mu: &Vector3<f64>,
+    h: f64,
+    t1: &Vector3<f64>,
+    t2: &Vector3<f64>,
+) -> Sym2 {
+    let tmt = Sym2::project(m, t1, t2);
+    let g1 = t1.dot(mu);
+    let g2 = t2.dot(mu);
+    let inv_h = 1.0 / h;
+    let inv_h3 = inv_h * inv_h * inv_h;
+    Sym2 {
+        xx: tmt.xx * inv_h - g1 * g1 * inv_h3,
+        xy: tmt.xy * inv_h - g1 * g2 * inv_h3,
+        yy: tmt.yy * inv_h - g2 * g2 * inv_h3,
+    }
+}
+
+#[inline]
+fn evaluate(
+    ma: &Matrix3<f64>,
+    mb: &Matrix3<f64>,
+    d: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> Evaluation {
+    let mau = ma * u;
+    let mbu = mb * u;
+    let ha = u.dot(&mau).sqrt();
+    let hb = u.dot(&mbu).sqrt();
+    let offset_a = mau / ha;
+    let offset_b = -mbu / hb;
+    let gap_vector = offset_a - offset_b - d; // p_A - p_B
+    let (t1, t2) = tangent_basis(u);
+    Evaluation {
+        overlap: ha + hb - u.dot(d),
+        offset_a,
+        offset_b,
+        gradient: Vector2::new(t1.dot(&gap_vector), t2.dot(&gap_vector)),
+        radii_a: radii(ma, &mau, ha, &t1, &t2),
+        radii_b: radii(mb, &mbu, hb, &t1, &t2),
+        t1,
+        t2,
+    }
+}
+
+/// Result of one Newton run from one start.
+enum Attempt {
+    Separated,
+    Converged(Evaluation, Vector3<f64>, u32),
+    Failed(ContactFailure, u32),
+}
+
+/// Safeguarded Newton on the sphere: Levenberg–Marquardt shift when the
+/// Hessian is not positive definite, trust radius `MAX_STEP`, Armijo
+/// backtracking outside the quadratic region.
+fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
+    let mut u = start.normalize();
+    let mut iterations = 0;
+    let mut last_step = f64::INFINITY;
+    loop {
+        let e = evaluate(ma, mb, d, &u);
+        if !(e.overlap.is_finite() && e.gradient.x.is_finite() && e.gradient.y.is_finite()) {
+            return Attempt::Failed(ContactFailure::NonFinite, iterations);
+        }
+        if e.overlap < 0.0 {
+            return Attempt::Separated;
+        }
+        let hessian = e.hessian();
+        if last_step <= ANGLE_TOLERANCE {
+            if hessian.det() > 0.0 && hessian.trace() > 0.0 {
+                return Attempt::Converged(e, u, iterations);
+            }
+            let failure = ContactFailure::NotAMinimum {
+                overlap_estimate: e.overlap,
+            };
+            return Attempt::Failed(failure, iterations);
+        }
+        if iterations == MAX_ITERATIONS {
+            let failure = ContactFailure::NotConverged {
+                iterations,
+                last_step,
+                overlap_estimate: e.overlap,
+            };
+            return Attempt::Failed(failure, iterations);
+        }
+        iterations += 1;
+        let (step, positive_definite) = descent_step(&e, &hessian);
+        let length = step.norm();
+        if positive_definite && length <= QUADRATIC_REGION {
+            u = e.retract(&u, &step);
+            last_step = length;
+            continue;
+        }
+        let slope = e.gradient.dot(&step);
+        let mut alpha = 1.0;
+        let mut accepted = false;
+        for _ in 0..MAX_HALVINGS {
+            let trial = e.retract(&u, &(step * alpha));
+            let overlap = overlap_along(ma, mb, d, &trial);
+            if overlap < 0.0 {
+                return Attempt::Separated;
+            }
+            if overlap <= e.overlap + ARMIJO * alpha * slope {
+                u = trial;
+                accepted = true;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            let failure = ContactFailure::LineSearchStalled {
+                iterations,
+                overlap_estimate: e.overlap,
+            };
+            return Attempt::Failed(failure, iterations);
+        }
+        last_step = alpha * length;
+    }
+}
+
+/// Newton step `-H⁻¹ g`, with a Levenberg–Marquardt shift when `H` is not
+/// safely positive definite (then a step along the negative-curvature
+/// direction if the gradient vanishes), clipped to `MAX_STEP`. Returns the
+/// step and whether the unshifted Hessian was positive definite.
+fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
+    let (_, smallest) = hessian.eigenvalues();
+    let scale = e.radii_a.trace() + e.radii_b.trace();
+    let positive_definite = smallest > 1e-9 * scale;
+    let mut step = if positive_definite {
+        -hessian.solve(&e.gradient)
+    } else {
+        -hessian.shift(-smallest + 1e-2 * scale).solve(&e.gradient)
+    };
+    if !positive_definite && step.norm() < QUADRATIC_REGION {
+        // Stuck at a saddle or a maximum: leave along the negative curvature.
+        let major = hessian.major_eigenvector();
+        step = Vector2::new(-major.y, major.x) * 1e-2;
+    }
+    let length = step.norm();
+    if length > MAX_STEP {
+        step *= MAX_STEP / length;
+    }
+    (step, positive_definite)
+}
+
+/// Contact of ellipsoids A and B: overlap, common normal (A → B), contact
+/// point and Hertz curvature, by safeguarded Newton from `warm_start` (the
+/// previous step's normal of this pair, if any), falling back to the
+/// centre-to-centre direction. See the module doc of
+/// [`crate::dem::ellipsoid`] for the method and the failure handling.
+pub fn ellipsoid_contact(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    warm_start: Option<Vector3<f64>>,
+) -> ContactResult {
+    let d = b.center - a.center;
+    if !(d.iter().all(|x| x.is_finite())
+        && a.m.iter().all(|x| x.is_finite())
+        && b.m.iter().all(|x| x.is_finite()))
+    {
+        return ContactResult::Failed(ContactFailure::NonFinite);
+    }
+    let distance = d.norm();
+    let centre_line = if distance > 0.0 {
+        d / distance
+    } else {
+        a.rotation.column(2).into_owned()
+    };
+    let mut spent = 0;
+    let warm = warm_start.filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5);
+    if let Some(w) = warm {
+        match newton(&a.m, &b.m, &d, &w) {
+            Attempt::Separated => return ContactResult::Separated,
+            Attempt::Converged(e, u, n) => return finish(a, b, &e, &u, n),
+            Attempt::Failed(_, n) => spent = n,
+        }
+    }
+    match newton(&a.m, &b.m, &d, &centre_line) {
+        Attempt::Separated => ContactResult::Separated,
+        Attempt::Converged(e, u, n) => finish(a, b, &e, &u, spent + n),
+        Attempt::Failed(failure, _) => ContactResult::Failed(failure),
+    }
+}
+
+/// Assemble the contact from the converged evaluation.
+fn finish(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    e: &Evaluation,
+    u: &Vector3<f64>,
+    iterations: u32,
+) -> ContactResult {
+    if e.overlap <= 0.0 {
+        return ContactResult::Separated;
+    }
+    let point_a = a.center + e.offset_a;
+    let point_b = b.center + e.offset_b;
+    let relative = e.radii_a.inverse().add(&e.radii_b.inverse());
+    let (k1, k2) = relative.eigenvalues();
+    ContactResult::Touching(EllipsoidContact {
+        normal: *u,
+        overlap: e.overlap,
+        point: 0.5 * (point_a + point_b),
+        point_a,
+        point_b,
+        relative_curvatures: [k1, k2],
+        radius_effective: 1.0 / relative.det().sqrt(),
+        iterations,
+    })
+}

@@ -1,0 +1,68 @@
+//! Tri-axial ellipsoids: shape, mass properties, curvature, and the exact
+//! contact geometry the Hertz–Mindlin law needs (overlap δ, unit normal,
+//! contact point, effective radius R*), as pure functions of plain values.
+//!
+//! * [`shape`]: [`Ellipsoid`] (semi-axes `a ≥ b ≥ c`, validated), volume
+//!   `4/3 π abc`, principal inertia `m/5 (b²+c², a²+c², a²+b²)`, and
+//!   [`EllipsoidPose`] (centre + unit quaternion body → global) with the
+//!   support function `s(u) = x_c + R A² Rᵀ u / |A Rᵀ u|`, the global
+//!   inertia `J = R diag Rᵀ` and `chi = (tr J/2) I - J = (m/5) R A² Rᵀ`.
+//! * [`curvature`]: principal curvatures and directions at a surface point,
+//!   radii-of-curvature tensor from the support function, and the Hertz
+//!   radius `R* = sqrt(R' R'')` (choice justified there).
+//! * [`plane`]: exact ellipsoid–wall contact through the support point
+//!   along `-n`.
+//! * [`contact`]: ellipsoid–ellipsoid contact and the cheap rejection test
+//!   [`may_touch`].
+//!
+//! # Ellipsoid–ellipsoid method
+//!
+//! The signed penetration depth is the minimum over unit directions `u` of
+//! the support function of the Minkowski difference `A - B`,
+//! `δ(u) = sqrt(uᵀ M_A u) + sqrt(uᵀ M_B u) - u·(x_B - x_A)`, `M = R A² Rᵀ`.
+//! Its stationary points are exactly the common-normal configurations
+//! (support points `p_A = s_A(u)`, `p_B = s_B(-u)` with `p_A - p_B ∥ u`), so
+//! the minimiser gives the normal `u` (A → B), the overlap `δ = (p_A - p_B)·u`
+//! and the contact point `(p_A + p_B)/2` (middle of the overlap, DESIGN.md).
+//! Any `u` with `δ(u) < 0` is a separating axis, which makes the rejection
+//! exact and the same function serves separated and touching pairs.
+//!
+//! The minimisation is Newton's method on the sphere in a local tangent
+//! basis, with the analytic 2×2 Hessian `W_A + W_B - δ I` (W the tensors of
+//! principal radii of curvature at the support points — the same tensors
+//! give the relative curvature `K = W_A⁻¹ + W_B⁻¹` for Hertz at no extra
+//! cost). Safeguards: a Levenberg–Marquardt shift when the Hessian is not
+//! positive definite (far from the solution with elongated shapes), a trust
+//! radius of 0.5 rad per step, and Armijo backtracking; `δ(u)` therefore
+//! decreases monotonically from the start, which is either the warm start
+//! (the previous step's normal, kept per contact by the engine) or the
+//! centre-to-centre direction.
+//!
+//! **Convergence**: a Newton step shorter than
+//! [`contact::ANGLE_TOLERANCE`] = 1e-9 rad taken in the quadratic region;
+//! the remaining normal error is then ~1e-16 rad and the overlap error
+//! below 1e-15 m on mm grains, and the Hessian at the end must be positive
+//! definite (a true minimum).
+//!
+//! **Failure handling**: if a start does not converge in
+//! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or it
+//! ends at a non-minimum, the iteration restarts from the centre-to-centre
+//! direction (when it began from a warm start). If that fails too,
+//! [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
+//! engine must stop with it. A wrong normal is never returned silently.
+//!
+//! **Validity**: for overlaps smaller than the smallest sum of radii of
+//! curvature `c_A²/a_A + c_B²/a_B` (Blaschke's rolling theorem applied to
+//! `A - B`) the minimum is unique near the contact and equals the minimum
+//! translation distance; DEM overlaps (1e-8 to 1e-5 m on mm grains) are
+//! far inside this range.
+
+pub mod contact;
+pub mod curvature;
+pub mod plane;
+pub mod shape;
+
+pub use contact::{ellipsoid_contact, may_touch, ContactFailure, ContactResult, EllipsoidContact};
+pub use curvature::{hertz_radius, PrincipalCurvatures};
+pub use plane::{ellipsoid_plane_contact, plane_overlap, PlaneContact};
+pub use shape::{Ellipsoid, EllipsoidPose, ShapeError};
