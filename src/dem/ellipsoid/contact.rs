@@ -25,19 +25,23 @@ use super::shape::EllipsoidPose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use thiserror::Error;
 
-/// Convergence: the iteration stops after a Newton step shorter than this
-/// angle (rad). Newton converges quadratically, so the remaining angular
-/// error is ~ (a/c)³ × 1e-18 rad and the overlap error ~ R × (angle)², far
-/// below 1e-12 m on mm grains.
-pub const ANGLE_TOLERANCE: f64 = 1e-9;
+/// Convergence: the iteration stops after a Newton step, taken in the
+/// quadratic region with a positive definite Hessian, shorter than this
+/// angle (rad). Newton's error obeys `e_{k+1} ≈ C e_k²` with
+/// `C ≈ |∂H/∂u| / (2|H|) ≲ (a/c)³/2` (ratio of the largest to the smallest
+/// radius of curvature), so the remaining angular error is ≲ (a/c)³ 5e-13
+/// rad: below 1e-10 rad for a/c = 4 (1 : 0.5 : 0.25) and below 1e-9 rad up
+/// to a/c ≈ 12. The overlap error is second order, `~ R e²` < 1e-20 m.
+pub const STEP_TOLERANCE: f64 = 1e-6;
 /// Newton iterations per start before giving up on that start.
 pub const MAX_ITERATIONS: u32 = 40;
 /// Largest rotation of the normal in one step (rad), a trust radius.
 const MAX_STEP: f64 = 0.5;
 /// Below this step length (rad) with a positive definite Hessian the
 /// iteration is in its quadratic region and the line search is skipped
-/// (the decrease of δ would be below round-off).
-const QUADRATIC_REGION: f64 = 1e-6;
+/// (the third-order term `C θ³` is negligible against the decrease `H θ²`
+/// for `θ ≪ 1/C`).
+const QUADRATIC_REGION: f64 = 1e-3;
 /// Armijo sufficient-decrease constant and maximal backtracking halvings.
 const ARMIJO: f64 = 1e-4;
 const MAX_HALVINGS: u32 = 40;
@@ -231,7 +235,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
             return Attempt::Separated;
         }
         let hessian = e.hessian();
-        if last_step <= ANGLE_TOLERANCE {
+        if last_step <= STEP_TOLERANCE {
             if hessian.det() > 0.0 && hessian.trace() > 0.0 {
                 return Attempt::Converged(e, u, iterations);
             }
@@ -253,6 +257,8 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
         let length = step.norm();
         if positive_definite && length <= QUADRATIC_REGION {
             u = e.retract(&u, &step);
+            // Only a converged step counts as the last step; a quadratic-
+            // region step above the tolerance is followed by another one.
             last_step = length;
             continue;
         }
@@ -279,7 +285,13 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
             };
             return Attempt::Failed(failure, iterations);
         }
-        last_step = alpha * length;
+        // A damped or backtracked step says nothing about the distance to the
+        // solution: never declare convergence on it.
+        last_step = if positive_definite && alpha == 1.0 {
+            length
+        } else {
+            f64::INFINITY
+        };
     }
 }
 
@@ -288,12 +300,14 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
 /// direction if the gradient vanishes), clipped to `MAX_STEP`. Returns the
 /// step and whether the unshifted Hessian was positive definite.
 fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
-    let (_, smallest) = hessian.eigenvalues();
     let scale = e.radii_a.trace() + e.radii_b.trace();
-    let positive_definite = smallest > 1e-9 * scale;
+    // Smallest eigenvalue λ2 = det/λ1 ≥ det/trace: a cheap sufficient test
+    // for λ2 > 1e-9 scale without a square root.
+    let positive_definite = hessian.xx > 0.0 && hessian.det() > 1e-9 * scale * hessian.trace();
     let mut step = if positive_definite {
         -hessian.solve(&e.gradient)
     } else {
+        let (_, smallest) = hessian.eigenvalues();
         -hessian.shift(-smallest + 1e-2 * scale).solve(&e.gradient)
     };
     if !positive_definite && step.norm() < QUADRATIC_REGION {

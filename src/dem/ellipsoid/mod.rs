@@ -38,11 +38,13 @@
 //! (the previous step's normal, kept per contact by the engine) or the
 //! centre-to-centre direction.
 //!
-//! **Convergence**: a Newton step shorter than
-//! [`contact::ANGLE_TOLERANCE`] = 1e-9 rad taken in the quadratic region;
-//! the remaining normal error is then ~1e-16 rad and the overlap error
-//! below 1e-15 m on mm grains, and the Hessian at the end must be positive
-//! definite (a true minimum).
+//! **Convergence**: a full Newton step shorter than
+//! [`contact::STEP_TOLERANCE`] = 1e-6 rad with a positive definite Hessian;
+//! by quadratic convergence the remaining normal error is then
+//! ≲ (a/c)³ 5e-13 rad (< 1e-10 rad at aspect 1 : 0.5 : 0.25) and the overlap
+//! error ~1e-20 m; the Hessian at the final point must be positive definite
+//! (a true minimum). A warm start from the previous DEM step (normal change
+//! ~1e-6 rad) thus converges in one Newton step plus the final evaluation.
 //!
 //! **Failure handling**: if a start does not converge in
 //! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or it
