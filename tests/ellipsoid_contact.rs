@@ -319,14 +319,23 @@ fn random_poses_agree_with_brute_force() {
     let shapes = [
         Ellipsoid::new(1e-3, 0.8e-3, 0.6e-3).unwrap(),
         Ellipsoid::new(1e-3, 0.5e-3, 0.25e-3).unwrap(),
+        Ellipsoid::new(1e-3, 1e-3, 0.2e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.2e-3, 0.2e-3).unwrap(),
     ];
     let (mut worst, mut touching_cases, mut separated_cases) = (0.0_f64, 0, 0);
-    for k in 0..120 {
-        let (ea, eb) = (shapes[k % 2], shapes[(k / 2) % 2]);
+    for k in 0..240 {
+        // Mostly the paper's grains and 1:0.5:0.25; one pair in four
+        // involves a flat or a needle-like grain.
+        let pick = |i: usize| if i % 4 == 3 { 2 + (i / 4) % 2 } else { i % 2 };
+        let (ea, eb) = (shapes[pick(k)], shapes[pick(k / 3)]);
         let (qa, qb) = (random_rotation(&mut rng), random_rotation(&mut rng));
         let w = random_unit(&mut rng);
-        // Overlap along the centre line between -1e-5 and 1e-4 m.
-        let along = rng.random_range(-1e-5..1e-4);
+        // Overlap along the centre line between -0.1 and 1 times the
+        // smallest radius-of-curvature sum (-1e-5 .. 1e-4 m for the paper's
+        // grains): the true overlap is smaller still.
+        let (sa, sb) = (ea.semi_axes(), eb.semi_axes());
+        let reach = (sa.z * sa.z / sa.x + sb.z * sb.z / sb.x).min(1e-4);
+        let along = reach * rng.random_range(-0.1..1.0);
         let dist = support_radius(&ea, &qa, &w) + support_radius(&eb, &qb, &w) - along;
         let xa = Vector3::new(0.01, 0.01, 0.01);
         let a = EllipsoidPose::new(ea, xa, qa);
@@ -365,7 +374,7 @@ fn random_poses_agree_with_brute_force() {
         }
     }
     println!("brute force: {touching_cases} touching, {separated_cases} separated, worst |Δδ| = {worst:.3e} m");
-    assert!(touching_cases > 20 && separated_cases > 5);
+    assert!(touching_cases > 40 && separated_cases > 10);
 }
 
 /// True when some sampled surface point of A lies strictly inside B.
@@ -542,4 +551,47 @@ fn warm_start_reduces_iterations() {
     }
     println!("iterations over 200 steps: cold {cold_total}, warm {warm_total}");
     assert!(warm_total < cold_total);
+}
+
+/// Very flat (1 : 1 : 0.1), very elongated (1 : 0.1 : 0.1) and strongly
+/// tri-axial (1 : 0.3 : 0.1) grains, constructed contacts with overlaps up
+/// to a tenth of the smallest radius-of-curvature sum: δ, normal and
+/// points exact, never missed, never failed.
+#[test]
+fn extreme_aspect_ratios_constructed() {
+    let mut rng = ChaCha8Rng::seed_from_u64(38);
+    let shapes = [
+        Ellipsoid::new(1e-3, 1e-3, 0.1e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.1e-3, 0.1e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.3e-3, 0.1e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.8e-3, 0.6e-3).unwrap(),
+    ];
+    let (mut worst_delta, mut worst_angle, mut max_iter) = (0.0_f64, 0.0_f64, 0);
+    for k in 0..4000 {
+        let (ea, eb) = (shapes[k % 4], shapes[(k / 4) % 4]);
+        let (sa, sb) = (ea.semi_axes(), eb.semi_axes());
+        let reach = sa.z * sa.z / sa.x + sb.z * sb.z / sb.x;
+        let delta = 0.1 * reach * 10f64.powi(-((k % 4) as i32)); // down to 1e-4 of the reach
+        let t = construct(
+            ea,
+            eb,
+            random_rotation(&mut rng),
+            random_rotation(&mut rng),
+            random_unit(&mut rng),
+            delta,
+            Vector3::new(0.01, 0.02, 0.03),
+        );
+        let c = touching(ellipsoid_contact(&t.a, &t.b, None));
+        worst_delta = worst_delta.max((c.overlap - delta).abs());
+        worst_angle = worst_angle.max(angle(&c.normal, &t.normal));
+        max_iter = max_iter.max(c.iterations);
+        assert!(
+            (c.overlap - delta).abs() < 1e-12,
+            "case {k}: {} vs {delta}",
+            c.overlap
+        );
+        assert!(angle(&c.normal, &t.normal) < 1e-9, "case {k}");
+        assert!((c.point_a - t.point_a).norm() < 1e-12 && (c.point_b - t.point_b).norm() < 1e-12);
+    }
+    println!("extreme shapes: worst |Δδ| = {worst_delta:.3e} m, worst angle = {worst_angle:.3e} rad, max iterations = {max_iter}");
 }
