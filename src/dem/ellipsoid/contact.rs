@@ -25,13 +25,15 @@ use super::shape::EllipsoidPose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use thiserror::Error;
 
-/// Convergence: the iteration stops after a Newton step, taken in the
-/// quadratic region with a positive definite Hessian, shorter than this
-/// angle (rad). Newton's error obeys `e_{k+1} ≈ C e_k²` with
-/// `C ≈ |∂H/∂u| / (2|H|) ≲ (a/c)³/2` (ratio of the largest to the smallest
-/// radius of curvature), so the remaining angular error is ≲ (a/c)³ 5e-13
-/// rad: below 1e-10 rad for a/c = 4 (1 : 0.5 : 0.25) and below 1e-9 rad up
-/// to a/c ≈ 12. The overlap error is second order, `~ R e²` < 1e-20 m.
+/// Convergence: when the Newton step computed at an iterate with a positive
+/// definite Hessian is shorter than this angle (rad), the step is taken and
+/// the support points and overlap are evaluated at the new normal. Newton's
+/// error obeys `e_{k+1} ≈ C e_k²` with `C ≈ |∂H/∂u| / (2|H|) ≲ (a/c)³/2`
+/// (ratio of the largest to the smallest radius of curvature), so the
+/// returned normal is within ≲ (a/c)³ 5e-13 rad of the exact one: below
+/// 1e-10 rad for a/c = 4 (1 : 0.5 : 0.25), below 1e-9 rad up to a/c ≈ 12.
+/// The overlap error is second order, `~ R e²` < 1e-20 m. The curvature
+/// tensors (for R*) are evaluated at the returned normal too.
 pub const STEP_TOLERANCE: f64 = 1e-6;
 /// Newton iterations per start before giving up on that start.
 pub const MAX_ITERATIONS: u32 = 40;
@@ -94,11 +96,6 @@ pub enum ContactFailure {
         iterations: u32,
         overlap_estimate: f64,
     },
-    /// The iteration stopped at a point that is not a minimum of δ(u)
-    /// (Hessian not positive definite): overlap comparable to the radii of
-    /// curvature, far outside the DEM regime.
-    #[error("ellipsoid contact: stationary point is not a minimum (overlap {overlap_estimate:.3e} m, too deep)")]
-    NotAMinimum { overlap_estimate: f64 },
 }
 
 /// Outcome of [`ellipsoid_contact`].
@@ -138,12 +135,34 @@ fn overlap_along(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, u: &Vec
     u.dot(&(ma * u)).sqrt() + u.dot(&(mb * u)).sqrt() - u.dot(d)
 }
 
-/// Everything the Newton step and the final answer need at one `u`.
-struct Evaluation {
+/// Support points and overlap at one `u`: the final answer.
+struct SupportPair {
     overlap: f64,
     /// `p_A - x_A` and `p_B - x_B` (m).
     offset_a: Vector3<f64>,
     offset_b: Vector3<f64>,
+}
+
+/// `p_A - x_A = M_A u / h_A`, `p_B - x_B = -M_B u / h_B`, `δ = h_A + h_B - u·d`.
+#[inline]
+fn support_pair(
+    mau: &Vector3<f64>,
+    mbu: &Vector3<f64>,
+    ha: f64,
+    hb: f64,
+    d: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> SupportPair {
+    SupportPair {
+        overlap: ha + hb - u.dot(d),
+        offset_a: mau * (1.0 / ha),
+        offset_b: mbu * (-1.0 / hb),
+    }
+}
+
+/// Everything a Newton step needs at one `u`.
+struct Evaluation {
+    support: SupportPair,
     t1: Vector3<f64>,
     t2: Vector3<f64>,
     /// Tangential gradient `Tᵀ (p_A - p_B)` (m).
@@ -155,12 +174,13 @@ struct Evaluation {
 impl Evaluation {
     /// Riemannian Hessian `W_A + W_B - δ I` (m).
     fn hessian(&self) -> Sym2 {
-        self.radii_a.add(&self.radii_b).shift(-self.overlap)
+        self.radii_a.add(&self.radii_b).shift(-self.support.overlap)
     }
 
     /// Move along the tangent step and project back onto the sphere.
     fn retract(&self, u: &Vector3<f64>, step: &Vector2<f64>) -> Vector3<f64> {
-        (u + self.t1 * step.x + self.t2 * step.y).normalize()
+        let v = u + self.t1 * step.x + self.t2 * step.y;
+        v * (1.0 / v.norm())
     }
 }
 
@@ -196,14 +216,11 @@ fn evaluate(
     let mbu = mb * u;
     let ha = u.dot(&mau).sqrt();
     let hb = u.dot(&mbu).sqrt();
-    let offset_a = mau / ha;
-    let offset_b = -mbu / hb;
-    let gap_vector = offset_a - offset_b - d; // p_A - p_B
+    let support = support_pair(&mau, &mbu, ha, hb, d, u);
+    let gap_vector = support.offset_a - support.offset_b - d; // p_A - p_B
     let (t1, t2) = tangent_basis(u);
     Evaluation {
-        overlap: ha + hb - u.dot(d),
-        offset_a,
-        offset_b,
+        support,
         gradient: Vector2::new(t1.dot(&gap_vector), t2.dot(&gap_vector)),
         radii_a: radii(ma, &mau, ha, &t1, &t2),
         radii_b: radii(mb, &mbu, hb, &t1, &t2),
@@ -215,51 +232,57 @@ fn evaluate(
 /// Result of one Newton run from one start.
 enum Attempt {
     Separated,
-    Converged(Evaluation, Vector3<f64>, u32),
+    /// Converged: support points and radii tensors at the final normal,
+    /// iterations used.
+    Converged(SupportPair, Vector3<f64>, Sym2, Sym2, u32),
     Failed(ContactFailure, u32),
 }
 
 /// Safeguarded Newton on the sphere: Levenberg–Marquardt shift when the
 /// Hessian is not positive definite, trust radius `MAX_STEP`, Armijo
-/// backtracking outside the quadratic region.
+/// backtracking outside the quadratic region; converged after a full step
+/// shorter than `STEP_TOLERANCE` with a positive definite Hessian.
 fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
     let mut u = start.normalize();
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     loop {
         let e = evaluate(ma, mb, d, &u);
-        if !(e.overlap.is_finite() && e.gradient.x.is_finite() && e.gradient.y.is_finite()) {
+        let overlap = e.support.overlap;
+        if !(overlap.is_finite() && e.gradient.x.is_finite() && e.gradient.y.is_finite()) {
             return Attempt::Failed(ContactFailure::NonFinite, iterations);
         }
-        if e.overlap < 0.0 {
+        if overlap < 0.0 {
             return Attempt::Separated;
-        }
-        let hessian = e.hessian();
-        if last_step <= STEP_TOLERANCE {
-            if hessian.det() > 0.0 && hessian.trace() > 0.0 {
-                return Attempt::Converged(e, u, iterations);
-            }
-            let failure = ContactFailure::NotAMinimum {
-                overlap_estimate: e.overlap,
-            };
-            return Attempt::Failed(failure, iterations);
         }
         if iterations == MAX_ITERATIONS {
             let failure = ContactFailure::NotConverged {
                 iterations,
                 last_step,
-                overlap_estimate: e.overlap,
+                overlap_estimate: overlap,
             };
             return Attempt::Failed(failure, iterations);
         }
         iterations += 1;
+        let hessian = e.hessian();
         let (step, positive_definite) = descent_step(&e, &hessian);
         let length = step.norm();
+        last_step = length;
+        if positive_definite && length <= STEP_TOLERANCE {
+            let normal = e.retract(&u, &step);
+            let last = evaluate(ma, mb, d, &normal);
+            let support = last.support;
+            if !support.overlap.is_finite() {
+                return Attempt::Failed(ContactFailure::NonFinite, iterations);
+            }
+            if support.overlap < 0.0 {
+                return Attempt::Separated;
+            }
+            let (radii_a, radii_b) = (last.radii_a, last.radii_b);
+            return Attempt::Converged(support, normal, radii_a, radii_b, iterations);
+        }
         if positive_definite && length <= QUADRATIC_REGION {
             u = e.retract(&u, &step);
-            // Only a converged step counts as the last step; a quadratic-
-            // region step above the tolerance is followed by another one.
-            last_step = length;
             continue;
         }
         let slope = e.gradient.dot(&step);
@@ -267,11 +290,11 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
         let mut accepted = false;
         for _ in 0..MAX_HALVINGS {
             let trial = e.retract(&u, &(step * alpha));
-            let overlap = overlap_along(ma, mb, d, &trial);
-            if overlap < 0.0 {
+            let trial_overlap = overlap_along(ma, mb, d, &trial);
+            if trial_overlap < 0.0 {
                 return Attempt::Separated;
             }
-            if overlap <= e.overlap + ARMIJO * alpha * slope {
+            if trial_overlap <= overlap + ARMIJO * alpha * slope {
                 u = trial;
                 accepted = true;
                 break;
@@ -281,17 +304,10 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
         if !accepted {
             let failure = ContactFailure::LineSearchStalled {
                 iterations,
-                overlap_estimate: e.overlap,
+                overlap_estimate: overlap,
             };
             return Attempt::Failed(failure, iterations);
         }
-        // A damped or backtracked step says nothing about the distance to the
-        // solution: never declare convergence on it.
-        last_step = if positive_definite && alpha == 1.0 {
-            length
-        } else {
-            f64::INFINITY
-        };
     }
 }
 
@@ -350,35 +366,37 @@ pub fn ellipsoid_contact(
     if let Some(w) = warm {
         match newton(&a.m, &b.m, &d, &w) {
             Attempt::Separated => return ContactResult::Separated,
-            Attempt::Converged(e, u, n) => return finish(a, b, &e, &u, n),
+            Attempt::Converged(s, u, ra, rb, n) => return finish(a, b, &s, &u, &ra, &rb, n),
             Attempt::Failed(_, n) => spent = n,
         }
     }
     match newton(&a.m, &b.m, &d, &centre_line) {
         Attempt::Separated => ContactResult::Separated,
-        Attempt::Converged(e, u, n) => finish(a, b, &e, &u, spent + n),
+        Attempt::Converged(s, u, ra, rb, n) => finish(a, b, &s, &u, &ra, &rb, spent + n),
         Attempt::Failed(failure, _) => ContactResult::Failed(failure),
     }
 }
 
-/// Assemble the contact from the converged evaluation.
+/// Assemble the contact from the converged support points and radii.
 fn finish(
     a: &EllipsoidPose,
     b: &EllipsoidPose,
-    e: &Evaluation,
-    u: &Vector3<f64>,
+    support: &SupportPair,
+    normal: &Vector3<f64>,
+    radii_a: &Sym2,
+    radii_b: &Sym2,
     iterations: u32,
 ) -> ContactResult {
-    if e.overlap <= 0.0 {
+    if support.overlap <= 0.0 {
         return ContactResult::Separated;
     }
-    let point_a = a.center + e.offset_a;
-    let point_b = b.center + e.offset_b;
-    let relative = e.radii_a.inverse().add(&e.radii_b.inverse());
+    let point_a = a.center + support.offset_a;
+    let point_b = b.center + support.offset_b;
+    let relative = radii_a.inverse().add(&radii_b.inverse());
     let (k1, k2) = relative.eigenvalues();
     ContactResult::Touching(EllipsoidContact {
-        normal: *u,
-        overlap: e.overlap,
+        normal: *normal,
+        overlap: support.overlap,
         point: 0.5 * (point_a + point_b),
         point_a,
         point_b,

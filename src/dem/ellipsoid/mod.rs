@@ -38,17 +38,17 @@
 //! (the previous step's normal, kept per contact by the engine) or the
 //! centre-to-centre direction.
 //!
-//! **Convergence**: a full Newton step shorter than
-//! [`contact::STEP_TOLERANCE`] = 1e-6 rad with a positive definite Hessian;
-//! by quadratic convergence the remaining normal error is then
-//! ≲ (a/c)³ 5e-13 rad (< 1e-10 rad at aspect 1 : 0.5 : 0.25) and the overlap
-//! error ~1e-20 m; the Hessian at the final point must be positive definite
-//! (a true minimum). A warm start from the previous DEM step (normal change
-//! ~1e-6 rad) thus converges in one Newton step plus the final evaluation.
+//! **Convergence**: a Newton step shorter than [`contact::STEP_TOLERANCE`]
+//! = 1e-6 rad computed with a positive definite Hessian (a true minimum);
+//! the step is taken and the support points and curvatures are evaluated
+//! at the new normal. By quadratic convergence the normal is then within
+//! ≲ (a/c)³ 5e-13 rad of the exact one (< 1e-10 rad at aspect
+//! 1 : 0.5 : 0.25) and the overlap within ~1e-20 m. A warm start from the
+//! previous DEM step (normal change ≲ 1e-6 rad) thus costs one Newton step.
 //!
 //! **Failure handling**: if a start does not converge in
-//! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or it
-//! ends at a non-minimum, the iteration restarts from the centre-to-centre
+//! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or an
+//! iterate is not finite, the iteration restarts from the centre-to-centre
 //! direction (when it began from a warm start). If that fails too,
 //! [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
 //! engine must stop with it. A wrong normal is never returned silently.
