@@ -137,6 +137,32 @@ fn narrow_phase_cost() {
         })
         .sum::<f64>()
         / n as f64;
+    // Near but separated pairs (gap 1e-6 m): the centre line or the
+    // previous normal is then usually a separating axis.
+    let apart: Vec<(EllipsoidPose, EllipsoidPose)> = pairs
+        .iter()
+        .zip(&normals)
+        .map(|((a, b), u)| {
+            (
+                *a,
+                EllipsoidPose::new(b.shape, b.center + u * 1.00001e-6 * 1.0, b.orientation),
+            )
+        })
+        .collect();
+    let separated = time_ns(n, |i| {
+        overlap(ellipsoid_contact(
+            black_box(&apart[i].0),
+            black_box(&apart[i].1),
+            Some(normals[i]),
+        ))
+    });
+    let separated_cold = time_ns(n, |i| {
+        overlap(ellipsoid_contact(
+            black_box(&apart[i].0),
+            black_box(&apart[i].1),
+            None,
+        ))
+    });
     let rejection = time_ns(n, |i| {
         may_touch(black_box(&moved[i].0), black_box(&moved[i].1), 0.0) as u8 as f64
     });
@@ -177,6 +203,8 @@ fn narrow_phase_cost() {
     });
     println!("ellipsoid-ellipsoid cold: {cold:8.1} ns/query ({cold_it:.2} Newton iterations)");
     println!("ellipsoid-ellipsoid warm: {warm:8.1} ns/query ({warm_it:.2} Newton iterations)");
+    println!("separated by 1e-6 m, warm:  {separated:6.1} ns/query");
+    println!("separated by 1e-6 m, cold:  {separated_cold:6.1} ns/query");
     println!("may_touch (touching pairs): {rejection:6.1} ns/query");
     println!("ellipsoid-plane:          {plane:8.1} ns/query");
     println!("EllipsoidPose::new:       {pose_update:8.1} ns/particle");

@@ -259,3 +259,36 @@ fn curvature_matches_closed_forms_and_support_hessian() {
         }
     }
 }
+
+/// In the global frame: the curvatures do not depend on the pose, the
+/// directions are tangent to the global normal, and the normal section
+/// along dir1 through the support point of a rotated ellipsoid bends with
+/// curvature k1 (second difference of the support point along the
+/// direction, an independent finite-difference check).
+#[test]
+fn global_frame_curvature() {
+    let mut rng = ChaCha8Rng::seed_from_u64(14);
+    let e = Ellipsoid::new(1e-3, 0.6e-3, 0.3e-3).unwrap();
+    for _ in 0..50 {
+        let pose = EllipsoidPose::new(e, Vector3::new(0.01, 0.02, 0.03), random_rotation(&mut rng));
+        let u = random_unit(&mut rng);
+        let x = pose.support(&u);
+        let pc = pose.principal_curvatures(&x);
+        let body = e.principal_curvatures(&pose.to_body(&x));
+        assert!(
+            (pc.k1 - body.k1).abs() < 1e-9 * body.k1 && (pc.k2 - body.k2).abs() < 1e-9 * body.k1
+        );
+        assert!(pc.dir1.dot(&u).abs() < 1e-12 && pc.dir2.dot(&u).abs() < 1e-12);
+        // Radius of curvature of the normal section along dir1: turning the
+        // normal by ε along dir1 moves the support point by ε/κ along dir1
+        // to first order (Rodrigues: dp = W dn, W = S⁻¹).
+        let eps = 1e-6;
+        let moved = pose.support(&(u + pc.dir1 * eps).normalize());
+        let radius = (moved - x).dot(&pc.dir1) / eps;
+        assert!(
+            (radius * pc.k1 - 1.0).abs() < 1e-4,
+            "{radius} vs {}",
+            1.0 / pc.k1
+        );
+    }
+}

@@ -244,6 +244,11 @@ enum Attempt {
 /// shorter than `STEP_TOLERANCE` with a positive definite Hessian.
 fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
     let mut u = start.normalize();
+    // Cheap exit before any derivative: the start is a separating axis
+    // (the usual case for near pairs of a Verlet list).
+    if overlap_along(ma, mb, d, &u) < 0.0 {
+        return Attempt::Separated;
+    }
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     loop {

@@ -199,3 +199,16 @@ pub fn radii_tensor(
 pub fn hertz_radius(relative_curvature: &Sym2) -> f64 {
     1.0 / relative_curvature.det().sqrt()
 }
+
+impl super::shape::EllipsoidPose {
+    /// Principal curvatures (1/m) and global-frame principal directions at a
+    /// global surface point (see [`Ellipsoid::principal_curvatures`]).
+    pub fn principal_curvatures(&self, x: &Vector3<f64>) -> PrincipalCurvatures {
+        let body = self.shape.principal_curvatures(&self.to_body(x));
+        PrincipalCurvatures {
+            dir1: self.rotation * body.dir1,
+            dir2: self.rotation * body.dir2,
+            ..body
+        }
+    }
+}
