@@ -595,3 +595,69 @@ fn extreme_aspect_ratios_constructed() {
     }
     println!("extreme shapes: worst |Δδ| = {worst_delta:.3e} m, worst angle = {worst_angle:.3e} rad, max iterations = {max_iter}");
 }
+
+/// A bad warm start (the flipped normal, a random direction, a zero or NaN
+/// vector) never changes the answer: it is discarded or the method falls
+/// back to the centre line.
+#[test]
+fn bad_warm_starts_give_the_cold_answer() {
+    let mut rng = ChaCha8Rng::seed_from_u64(39);
+    let shapes = [
+        Ellipsoid::new(1e-3, 1e-3, 0.1e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.5e-3, 0.25e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.8e-3, 0.6e-3).unwrap(),
+    ];
+    for k in 0..600 {
+        let (ea, eb) = (shapes[k % 3], shapes[(k / 3) % 3]);
+        let u = random_unit(&mut rng);
+        let t = construct(
+            ea,
+            eb,
+            random_rotation(&mut rng),
+            random_rotation(&mut rng),
+            u,
+            1e-6,
+            Vector3::new(0.01, 0.01, 0.01),
+        );
+        let cold = touching(ellipsoid_contact(&t.a, &t.b, None));
+        for w in [
+            -u,
+            random_unit(&mut rng),
+            Vector3::zeros(),
+            Vector3::new(f64::NAN, 0.0, 0.0),
+        ] {
+            let c = touching(ellipsoid_contact(&t.a, &t.b, Some(w)));
+            assert!(
+                (c.overlap - 1e-6).abs() < 1e-12,
+                "case {k}, warm {w:?}: overlap {}",
+                c.overlap
+            );
+            assert!(angle(&c.normal, &u) < 1e-9 && angle(&c.normal, &cold.normal) < 1e-9);
+        }
+    }
+}
+
+/// Far outside the DEM regime, started at a maximum of δ(u): two identical
+/// aligned ellipsoids with (almost) coincident centres. The minimum
+/// translation distance is 2c along ±z (δ(u) = 2|A u| - u·d); the method
+/// leaves the maximum (the centre line along the a-axis) along the negative
+/// curvature and finds it.
+#[test]
+fn coincident_centres_escape_the_maximum() {
+    let e = Ellipsoid::new(1e-3, 0.7e-3, 0.4e-3).unwrap();
+    let a = EllipsoidPose::new(e, Vector3::zeros(), UnitQuaternion::identity());
+    for offset in [
+        Vector3::new(1e-9, 0.0, 0.0),
+        Vector3::new(0.0, 1e-9, 0.0),
+        Vector3::zeros(),
+    ] {
+        let b = EllipsoidPose::new(e, offset, UnitQuaternion::identity());
+        let c = touching(ellipsoid_contact(&a, &b, None));
+        assert!(
+            (c.overlap - 2.0 * e.semi_axes().z).abs() < 2e-9,
+            "{offset:?}: {}",
+            c.overlap
+        );
+        assert!(c.normal.z.abs() > 1.0 - 1e-9, "{:?}", c.normal);
+    }
+}

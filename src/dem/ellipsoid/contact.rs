@@ -367,12 +367,22 @@ pub fn ellipsoid_contact(
         a.rotation.column(2).into_owned()
     };
     let mut spent = 0;
-    let warm = warm_start.filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5);
+    // A warm start must point from A towards B (a stale normal of the pair
+    // taken in the other order is ignored), and its minimum is accepted only
+    // if it is not above δ along the centre line, an upper bound of the
+    // global minimum: this rejects the spurious far-side minima of δ(u)
+    // that flat grains have (radii of curvature larger than the width).
+    let warm = warm_start
+        .filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5 && w.dot(&centre_line) > 0.0);
     if let Some(w) = warm {
         match newton(&a.m, &b.m, &d, &w) {
             Attempt::Separated => return ContactResult::Separated,
-            Attempt::Converged(s, u, ra, rb, n) => return finish(a, b, &s, &u, &ra, &rb, n),
-            Attempt::Failed(_, n) => spent = n,
+            Attempt::Converged(s, u, ra, rb, n)
+                if s.overlap <= overlap_along(&a.m, &b.m, &d, &centre_line) =>
+            {
+                return finish(a, b, &s, &u, &ra, &rb, n)
+            }
+            Attempt::Converged(.., n) | Attempt::Failed(_, n) => spent = n,
         }
     }
     match newton(&a.m, &b.m, &d, &centre_line) {

@@ -49,7 +49,11 @@
 //! **Failure handling**: if a start does not converge in
 //! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or an
 //! iterate is not finite, the iteration restarts from the centre-to-centre
-//! direction (when it began from a warm start). If that fails too,
+//! direction (when it began from a warm start). A warm start is also
+//! discarded when it points from B to A, or when its minimum lies above
+//! `δ(centre line)` (then it is not the global minimum: flat grains have a
+//! spurious far-side minimum of `δ(u)`). Started from the centre line the
+//! descent is monotone, so the result never exceeds `δ(centre line)`. If that fails too,
 //! [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
 //! engine must stop with it. A wrong normal is never returned silently.
 //!
