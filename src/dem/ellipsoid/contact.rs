@@ -385,10 +385,49 @@ pub fn ellipsoid_contact(
             Attempt::Converged(.., n) | Attempt::Failed(_, n) => spent = n,
         }
     }
-    match newton(&a.m, &b.m, &d, &centre_line) {
+    let start = cold_start(&a.m, &b.m, &d, &centre_line);
+    match newton(&a.m, &b.m, &d, &start) {
         Attempt::Separated => ContactResult::Separated,
         Attempt::Converged(s, u, ra, rb, n) => finish(a, b, &s, &u, &ra, &rb, spent + n),
         Attempt::Failed(failure, _) => ContactResult::Failed(failure),
+    }
+}
+
+/// Cold start. At the solution the support point of the Minkowski
+/// difference is `N(u) u = d + δ u ≈ d`, with `N(u) = M_A/h_A(u) + M_B/h_B(u)`
+/// and `h = sqrt(uᵀ M u)`; one fixed-point step from the centre line `u0`
+/// gives `u1 ∝ N(u0)⁻¹ d` (exact for spheres and for identical aligned
+/// ellipsoids). `N⁻¹ d` is computed as `adj(N) d` (only the direction is
+/// needed). The lower of `δ(u0)`, `δ(u1)` is kept, so the descent that
+/// follows never ends above `δ(u0)`.
+fn cold_start(
+    ma: &Matrix3<f64>,
+    mb: &Matrix3<f64>,
+    d: &Vector3<f64>,
+    u0: &Vector3<f64>,
+) -> Vector3<f64> {
+    let n = ma * (1.0 / u0.dot(&(ma * u0)).sqrt()) + mb * (1.0 / u0.dot(&(mb * u0)).sqrt());
+    let adjugate = Matrix3::new(
+        n[(1, 1)] * n[(2, 2)] - n[(1, 2)] * n[(2, 1)],
+        n[(0, 2)] * n[(2, 1)] - n[(0, 1)] * n[(2, 2)],
+        n[(0, 1)] * n[(1, 2)] - n[(0, 2)] * n[(1, 1)],
+        n[(1, 2)] * n[(2, 0)] - n[(1, 0)] * n[(2, 2)],
+        n[(0, 0)] * n[(2, 2)] - n[(0, 2)] * n[(2, 0)],
+        n[(0, 2)] * n[(1, 0)] - n[(0, 0)] * n[(1, 2)],
+        n[(1, 0)] * n[(2, 1)] - n[(1, 1)] * n[(2, 0)],
+        n[(0, 1)] * n[(2, 0)] - n[(0, 0)] * n[(2, 1)],
+        n[(0, 0)] * n[(1, 1)] - n[(0, 1)] * n[(1, 0)],
+    );
+    let x = adjugate * d;
+    let norm = x.norm();
+    if !(norm > 0.0 && norm.is_finite()) {
+        return *u0;
+    }
+    let u1 = x * (1.0 / norm);
+    if overlap_along(ma, mb, d, &u1) < overlap_along(ma, mb, d, u0) {
+        u1
+    } else {
+        *u0
     }
 }
 

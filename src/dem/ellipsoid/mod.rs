@@ -35,8 +35,10 @@
 //! positive definite (far from the solution with elongated shapes), a trust
 //! radius of 0.5 rad per step, and Armijo backtracking; `δ(u)` therefore
 //! decreases monotonically from the start, which is either the warm start
-//! (the previous step's normal, kept per contact by the engine) or the
-//! centre-to-centre direction.
+//! (the previous step's normal, kept per contact by the engine) or, cold,
+//! the better of the centre-to-centre direction `u0` and one fixed-point
+//! step `u1 ∝ (M_A/h_A(u0) + M_B/h_B(u0))⁻¹ d` (the Minkowski support point
+//! must be ≈ d; exact for spheres and identical aligned ellipsoids).
 //!
 //! **Convergence**: a Newton step shorter than [`contact::STEP_TOLERANCE`]
 //! = 1e-6 rad computed with a positive definite Hessian (a true minimum);
@@ -48,12 +50,12 @@
 //!
 //! **Failure handling**: if a start does not converge in
 //! [`contact::MAX_ITERATIONS`] iterations, its line search stalls, or an
-//! iterate is not finite, the iteration restarts from the centre-to-centre
-//! direction (when it began from a warm start). A warm start is also
+//! iterate is not finite, the iteration restarts from the cold start
+//! (when it began from a warm start). A warm start is also
 //! discarded when it points from B to A, or when its minimum lies above
 //! `δ(centre line)` (then it is not the global minimum: flat grains have a
-//! spurious far-side minimum of `δ(u)`). Started from the centre line the
-//! descent is monotone, so the result never exceeds `δ(centre line)`. If that fails too,
+//! spurious far-side minimum of `δ(u)`). From the cold start the descent
+//! is monotone, so the result never exceeds `δ(centre line)`. If that fails too,
 //! [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
 //! engine must stop with it. A wrong normal is never returned silently.
 //!
