@@ -345,8 +345,8 @@ fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
 
 /// Contact of ellipsoids A and B: overlap, common normal (A → B), contact
 /// point and Hertz curvature, by safeguarded Newton from `warm_start` (the
-/// previous step's normal of this pair, if any), falling back to the
-/// centre-to-centre direction. See the module doc of
+/// previous step's normal of this pair, if any), falling back to the cold
+/// start (centre line improved by one fixed-point step). See the module doc of
 /// [`crate::dem::ellipsoid`] for the method and the failure handling.
 pub fn ellipsoid_contact(
     a: &EllipsoidPose,

@@ -55,8 +55,8 @@
 //! discarded when it points from B to A, or when its minimum lies above
 //! `δ(centre line)` (then it is not the global minimum: flat grains have a
 //! spurious far-side minimum of `δ(u)`). From the cold start the descent
-//! is monotone, so the result never exceeds `δ(centre line)`. If that fails too,
-//! [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
+//! is monotone, so the result never exceeds `δ(centre line)`. If the cold
+//! start fails too, [`ContactResult::Failed`] names the reason ([`ContactFailure`]); the
 //! engine must stop with it. A wrong normal is never returned silently.
 //!
 //! **Validity**: for overlaps smaller than the smallest sum of radii of
