@@ -145,7 +145,7 @@ fn narrow_phase_cost() {
         .map(|((a, b), u)| {
             (
                 *a,
-                EllipsoidPose::new(b.shape, b.center + u * 1.00001e-6 * 1.0, b.orientation),
+                EllipsoidPose::new(b.shape, b.center + u * 1e-6, b.orientation),
             )
         })
         .collect();
