@@ -5,6 +5,7 @@
 pub mod boundary;
 pub mod broadphase;
 pub mod contact;
+pub mod ellipsoid;
 pub mod integrate;
 pub mod material;
 pub mod packing;
