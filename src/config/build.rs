@@ -524,6 +524,7 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         drift_pending: false,
         domain,
         energy_budget: 0.0,
+        poses: Vec::new(),
     };
     system.initialise();
     Ok(RveSpec {

@@ -12,13 +12,56 @@
 //! the difference quotient `(v_{n+1/2} − v_{n−1/2})/Δt` equals exactly
 //! `M⁻¹F_n − α v_n` with `v_n = (v_{n−1/2} + v_{n+1/2})/2`: the force balance
 //! of step n (for α = 0, `a_n = F_n/m` to round-off).
+//!
+//! # Rotation of an ellipsoid (Euler's equations, gyroscopic term)
+//!
+//! The inertia `J(q) = R(q) diag(I₁, I₂, I₃) R(q)ᵀ` turns with the body, so
+//! eq. (29) is applied to the **angular momentum** `L = J ω` (global frame),
+//! the continuous law being `dL/dt = T − α L`, i.e. Euler's equations
+//! `J dω/dt + ω × J ω = T − α J ω` with the background damping of eq. (29)
+//! acting on ω through J (for a sphere this is exactly the scalar form):
+//!
+//! 1. `L_{n−1/2} = J(q_{n−1/2}) ω_{n−1/2}`, with the half-step orientation
+//!    of the previous drift `q_{n−1/2} = exp(−Δt/2 ω_{n−1/2}) q_n`; as that
+//!    rotation is about `ω_{n−1/2}` itself, `L_{n−1/2} = Rot(−Δt/2 ω_{n−1/2}) J_n ω_{n−1/2}`.
+//! 2. `L_{n+1/2} = (1 − αΔt/2)/(1 + αΔt/2) L_{n−1/2} + Δt/(1 + αΔt/2) T_n` (eq. 29).
+//! 3. `ω_{n+1/2}` solves `J(q_{n+1/2}) ω = L_{n+1/2}` with the mid-drift
+//!    orientation `q_{n+1/2} = exp(Δt/2 ω) q_n`, i.e. `J_n ω = Rot(−Δt/2 ω) L_{n+1/2}`,
+//!    by the fixed-point iteration `ω ← J_n⁻¹ Rot(−Δt/2 ω) L_{n+1/2}`
+//!    (contraction factor ≈ |ω|Δt/2 · I_max/I_min, a few iterations to
+//!    round-off in DEM, where |ω|Δt ≲ 1e-4).
+//! 4. The drift `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised.
+//!
+//! This is the implicit-midpoint leapfrog for rigid bodies (the leapfrog of
+//! Fincham, Mol. Simul. 8 (1992) 165, with its explicit half-step estimate
+//! of the orientation replaced by the exact mid-drift orientation, solved
+//! iteratively as in Omelyan, Comput. Phys. 12 (1998) 97). It is
+//! time-reversible, keeps the central-difference structure (ω at half
+//! steps, one force evaluation per step), conserves the global angular
+//! momentum of a torque-free body exactly (step 2 with α = 0, T = 0) up to
+//! the fixed-point tolerance, and its energy error is bounded, O((|ω|Δt)²),
+//! without drift (`tests/dem_ellipsoid_rotation.rs`).
+//!
+//! The angular acceleration of step n stored for the stress module is that
+//! of Euler's equations at the force instant, `J_n dΩ = T_n − α J_n Ω_n − Ω_n × J_n Ω_n`
+//! with the synchronous `Ω_n = ω_{n+1/2} − dΩ Δt/2` (what the engine
+//! reports as the angular velocity at the force instant), solved by a
+//! fixed-point iteration from the difference quotient; so the moment balance
+//! of every particle holds at instant n to round-off (the stress identity
+//! De Saxcé = modified Nicotᵀ needs exactly this).
 
-use super::particles::Particles;
-use nalgebra::{UnitQuaternion, Vector3};
+use super::particles::{ParticleShape, Particles};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
 /// Particles per parallel task.
 const CHUNK: usize = 1024;
+/// Relative change of ω (or dΩ) below which the fixed-point iterations of
+/// the rigid-body update stop.
+const FIXED_POINT_TOLERANCE: f64 = 1e-14;
+/// Iteration cap of those fixed points (reached only when |ω|Δt is not
+/// small, where the time step is far too large anyway).
+const FIXED_POINT_ITERATIONS: usize = 30;
 
 /// The kick: half-step velocities from the forces of step n (eq. 29), and
 /// the accelerations of step n.
@@ -34,6 +77,8 @@ pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f6
         angular_acceleration,
         mass,
         inertia,
+        orientation,
+        shape,
         fixed,
         ..
     } = particles;
@@ -55,11 +100,96 @@ pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f6
                 let v_new = v[k] * decay + (force[i] / mass[i] + gravity) * gain;
                 a[k] = (v_new - v[k]) / dt;
                 v[k] = v_new;
-                let w_new = w[k] * decay + torque[i].component_div(&inertia[i]) * gain;
-                alpha_dot[k] = (w_new - w[k]) / dt;
-                w[k] = w_new;
+                match shape[i] {
+                    ParticleShape::Sphere => {
+                        let w_new = w[k] * decay + torque[i].component_div(&inertia[i]) * gain;
+                        alpha_dot[k] = (w_new - w[k]) / dt;
+                        w[k] = w_new;
+                    }
+                    ParticleShape::Ellipsoid => {
+                        let j = RigidInertia::new(&orientation[i], &inertia[i]);
+                        let w_new = j.kick(&w[k], &torque[i], decay, gain, dt);
+                        alpha_dot[k] = j.euler_acceleration(&w_new, &torque[i], alpha, dt);
+                        w[k] = w_new;
+                    }
+                }
             }
         });
+}
+
+/// The inertia of one body at orientation q_n in the global frame.
+pub struct RigidInertia {
+    /// `J_n = R diag(I) Rᵀ` (kg m²).
+    pub j: Matrix3<f64>,
+    /// `J_n⁻¹ = R diag(1/I) Rᵀ` (1/(kg m²)).
+    pub j_inv: Matrix3<f64>,
+}
+
+impl RigidInertia {
+    /// From the orientation (body → global) and principal moments (kg m²).
+    pub fn new(q: &UnitQuaternion<f64>, principal: &Vector3<f64>) -> Self {
+        let r = q.to_rotation_matrix().into_inner();
+        let j = r * Matrix3::from_diagonal(principal) * r.transpose();
+        let j_inv = r * Matrix3::from_diagonal(&principal.map(|x| 1.0 / x)) * r.transpose();
+        RigidInertia { j, j_inv }
+    }
+
+    /// Steps 1–3 of the module doc: `ω_{n+1/2}` from `ω_{n−1/2}` and `T_n`.
+    pub fn kick(
+        &self,
+        w_old: &Vector3<f64>,
+        torque: &Vector3<f64>,
+        decay: f64,
+        gain: f64,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let l_old = rotate(&(w_old * (-0.5 * dt)), &(self.j * w_old));
+        let l_new = l_old * decay + torque * gain;
+        let mut w = self.j_inv * l_new;
+        for _ in 0..FIXED_POINT_ITERATIONS {
+            let next = self.j_inv * rotate(&(w * (-0.5 * dt)), &l_new);
+            let change = (next - w).norm_squared();
+            w = next;
+            if change <= (FIXED_POINT_TOLERANCE * FIXED_POINT_TOLERANCE) * w.norm_squared() {
+                break;
+            }
+        }
+        w
+    }
+
+    /// dΩ of Euler's equations at the force instant (module doc):
+    /// `J dΩ = T − α J Ω − Ω × J Ω`, `Ω = ω_{n+1/2} − dΩ Δt/2` (rad/s²).
+    pub fn euler_acceleration(
+        &self,
+        w_half: &Vector3<f64>,
+        torque: &Vector3<f64>,
+        alpha: f64,
+        dt: f64,
+    ) -> Vector3<f64> {
+        let rhs = |omega: &Vector3<f64>| {
+            let l = self.j * omega;
+            self.j_inv * (torque - l * alpha - omega.cross(&l))
+        };
+        let mut d_omega = rhs(w_half);
+        for _ in 0..FIXED_POINT_ITERATIONS {
+            let next = rhs(&(w_half - d_omega * (0.5 * dt)));
+            let change = (next - d_omega).norm_squared();
+            d_omega = next;
+            if change <= (FIXED_POINT_TOLERANCE * FIXED_POINT_TOLERANCE) * d_omega.norm_squared() {
+                break;
+            }
+        }
+        d_omega
+    }
+}
+
+/// `Rot(θ) v`: v rotated by the rotation vector θ (Rodrigues' formula).
+#[inline]
+fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    if theta.norm_squared() == 0.0 {
+        return *v;
+    }
+    UnitQuaternion::from_scaled_axis(*theta).transform_vector(v)
 }
 
 /// The drift: positions and orientations to step n+1.
@@ -81,7 +211,9 @@ pub fn drift(particles: &mut Particles, dt: f64) {
         .for_each(|(q, w)| {
             let turn = w * dt;
             if turn.norm_squared() > 0.0 {
-                *q = UnitQuaternion::from_scaled_axis(turn) * *q;
+                *q = UnitQuaternion::new_normalize(
+                    (UnitQuaternion::from_scaled_axis(turn) * *q).into_inner(),
+                );
             }
         });
 }

@@ -6,8 +6,21 @@
 //! step n+1/2 once the step's kick is done (n−1/2 before it). The
 //! accelerations are those of step n (from its force balance), so the
 //! synchronous velocity is `v_n = v_{n+1/2} − a_n Δt/2`.
+//!
+//! Shapes: a sphere (radius r) or a tri-axial ellipsoid (semi-axes
+//! a ≥ b ≥ c along the body x, y, z axes), told apart by [`ParticleShape`].
+//! `radius` is the bounding radius of the broad phase (r, or a).
 
+use super::ellipsoid::{Ellipsoid, ShapeError};
 use nalgebra::{UnitQuaternion, Vector3};
+
+/// The shape tag of a particle (the contact dispatch branches on it).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ParticleShape {
+    #[default]
+    Sphere,
+    Ellipsoid,
+}
 
 #[derive(Clone, Debug, Default)]
 pub struct Particles {
@@ -30,8 +43,11 @@ pub struct Particles {
     pub angular_acceleration: Vec<Vector3<f64>>,
     /// Bounding radius (m): the radius of a sphere.
     pub radius: Vec<f64>,
-    /// Semi-axes (m); `(r, r, r)` for a sphere.
+    /// Semi-axes (m); `(r, r, r)` for a sphere, `(a, b, c)`, a ≥ b ≥ c, for
+    /// an ellipsoid.
     pub semi_axes: Vec<Vector3<f64>>,
+    /// Sphere or ellipsoid.
+    pub shape: Vec<ParticleShape>,
     /// Mass m (kg).
     pub mass: Vec<f64>,
     /// Principal moments of inertia in the body frame (kg m²).
@@ -78,10 +94,131 @@ impl Particles {
         self.radius.push(seed.radius);
         self.semi_axes
             .push(super::shape::sphere_semi_axes(seed.radius));
+        self.shape.push(ParticleShape::Sphere);
         self.mass.push(mass);
         self.inertia.push(Vector3::repeat(inertia));
         self.material.push(seed.material);
         self.fixed.push(seed.fixed);
+    }
+
+    /// Append a tri-axial ellipsoid with semi-axes `(a, b, c)`, a ≥ b ≥ c (m),
+    /// of the given density (kg/m³): mass `ρ 4/3 π abc`, principal inertia
+    /// `m/5 (b²+c², a²+c², a²+b²)` in the body frame, bounding radius a.
+    /// `seed.radius` is ignored. Fails when the semi-axes are not positive
+    /// and ordered, or the density is not positive.
+    pub fn push_ellipsoid(
+        &mut self,
+        seed: &ParticleSeed,
+        semi_axes: Vector3<f64>,
+        density: f64,
+    ) -> Result<(), ShapeError> {
+        let shape = Ellipsoid::new(semi_axes.x, semi_axes.y, semi_axes.z)?;
+        let mass = shape.mass(density)?;
+        self.position.push(seed.position);
+        self.orientation.push(seed.orientation);
+        self.velocity.push(seed.velocity);
+        self.angular_velocity.push(seed.angular_velocity);
+        self.force.push(Vector3::zeros());
+        self.torque.push(Vector3::zeros());
+        self.acceleration.push(Vector3::zeros());
+        self.angular_acceleration.push(Vector3::zeros());
+        self.radius.push(shape.bounding_radius());
+        self.semi_axes.push(semi_axes);
+        self.shape.push(ParticleShape::Ellipsoid);
+        self.mass.push(mass);
+        self.inertia.push(shape.principal_inertia(mass));
+        self.material.push(seed.material);
+        self.fixed.push(seed.fixed);
+        Ok(())
+    }
+
+    /// Append a sphere (`semi_axes = None`) or an ellipsoid.
+    pub fn push(
+        &mut self,
+        seed: &ParticleSeed,
+        semi_axes: Option<Vector3<f64>>,
+        density: f64,
+    ) -> Result<(), ShapeError> {
+        match semi_axes {
+            None => {
+                self.push_sphere(seed, density);
+                Ok(())
+            }
+            Some(s) => self.push_ellipsoid(seed, s, density),
+        }
+    }
+
+    /// True when particle i is a sphere.
+    #[inline]
+    pub fn is_sphere(&self, i: usize) -> bool {
+        self.shape[i] == ParticleShape::Sphere
+    }
+
+    /// True when some particle is an ellipsoid.
+    pub fn has_ellipsoids(&self) -> bool {
+        self.shape.contains(&ParticleShape::Ellipsoid)
+    }
+
+    /// The ellipsoid of particle i (a sphere as `a = b = c = r`).
+    pub fn ellipsoid(&self, i: usize) -> Ellipsoid {
+        let s = self.semi_axes[i];
+        // Validated when the particle was pushed.
+        Ellipsoid::new(s.x, s.y, s.z)
+            .unwrap_or_else(|_| unreachable!("semi-axes of particle {i} were validated by push"))
+    }
+
+    /// The `r` column of `particles.csv` and packing files: the radius of a
+    /// sphere, 0 for an ellipsoid (DESIGN.md).
+    pub fn csv_radius(&self, i: usize) -> f64 {
+        if self.is_sphere(i) {
+            self.radius[i]
+        } else {
+            0.0
+        }
+    }
+
+    /// Half extents of the axis-aligned bounding box of particle i (m):
+    /// `r` for a sphere, `sqrt(M_kk)` with `M = R A² Rᵀ` for an ellipsoid
+    /// (its support value along ±e_k).
+    pub fn half_extent(&self, i: usize) -> Vector3<f64> {
+        if self.is_sphere(i) {
+            return Vector3::repeat(self.radius[i]);
+        }
+        let r = self.orientation[i].to_rotation_matrix().into_inner();
+        let s2 = self.semi_axes[i].component_mul(&self.semi_axes[i]);
+        Vector3::from_fn(|k, _| {
+            (0..3)
+                .map(|m| r[(k, m)] * r[(k, m)] * s2[m])
+                .sum::<f64>()
+                .sqrt()
+        })
+    }
+
+    /// Global inertia tensor `J = R diag(I) Rᵀ` of particle i (kg m²).
+    pub fn inertia_global(&self, i: usize) -> nalgebra::Matrix3<f64> {
+        let r = self.orientation[i].to_rotation_matrix().into_inner();
+        r * nalgebra::Matrix3::from_diagonal(&self.inertia[i]) * r.transpose()
+    }
+
+    /// Angular momentum about the centroid `J ω` (kg m²/s) at the stored
+    /// angular velocity, J at the stored orientation.
+    pub fn angular_momentum(&self, i: usize) -> Vector3<f64> {
+        if self.is_sphere(i) {
+            return self.angular_velocity[i] * self.inertia[i].x;
+        }
+        let q = self.orientation[i];
+        let body = q.inverse_transform_vector(&self.angular_velocity[i]);
+        q.transform_vector(&body.component_mul(&self.inertia[i]))
+    }
+
+    /// Rotational kinetic energy `½ ω·J ω` (J) at the stored angular velocity.
+    pub fn rotational_energy(&self, i: usize) -> f64 {
+        let w = self.angular_velocity[i];
+        if self.is_sphere(i) {
+            return 0.5 * self.inertia[i].x * w.norm_squared();
+        }
+        let body = self.orientation[i].inverse_transform_vector(&w);
+        0.5 * body.component_mul(&self.inertia[i]).dot(&body)
     }
 
     /// Largest bounding radius (m), 0 when empty.
@@ -98,11 +235,12 @@ impl Particles {
             .min(f64::MAX)
     }
 
-    /// Solid volume of all particles (m³).
+    /// Solid volume of all particles (m³): `4/3 π abc` each (= `4/3 π r³`
+    /// for a sphere).
     pub fn solid_volume(&self) -> f64 {
-        self.radius
+        self.semi_axes
             .iter()
-            .map(|&r| super::shape::sphere_volume(r))
+            .map(|s| 4.0 / 3.0 * std::f64::consts::PI * s.x * s.y * s.z)
             .sum()
     }
 

@@ -2,7 +2,13 @@
 //! [`StressInput`] of the current state, at the force instant n
 //! (positions x_n, forces F_n, accelerations a_n, and the synchronous
 //! velocities v_n = v_{n+1/2} − a_n Δt/2, Ω_n likewise).
+//!
+//! Inertia J and `chi = (tr J/2) I − J` are in the global frame at the
+//! orientation q_n (for an ellipsoid `J = R diag(I) Rᵀ`, `chi = (m/5) R A² Rᵀ`);
+//! contact points and normals are those of the narrow phase of step n
+//! (middle of the overlap for pairs, foot on the plane for walls).
 
+use super::ellipsoid::EllipsoidPose;
 use super::shape::second_moment_from_inertia;
 use super::system::DemSystem;
 use crate::stress::input::{
@@ -25,16 +31,22 @@ impl DemSystem {
         let p = &self.particles;
         let particles = (0..p.len())
             .map(|i| {
-                let rotation = p.orientation[i].to_rotation_matrix();
-                let inertia = rotation.matrix()
-                    * Matrix3::from_diagonal(&p.inertia[i])
-                    * rotation.matrix().transpose();
+                let (inertia, chi) = if p.is_sphere(i) {
+                    let rotation = p.orientation[i].to_rotation_matrix();
+                    let inertia = rotation.matrix()
+                        * Matrix3::from_diagonal(&p.inertia[i])
+                        * rotation.matrix().transpose();
+                    (inertia, second_moment_from_inertia(&inertia))
+                } else {
+                    let pose = EllipsoidPose::new(p.ellipsoid(i), p.position[i], p.orientation[i]);
+                    (pose.inertia(p.mass[i]), pose.chi(p.mass[i]))
+                };
                 let volume = p.mass[i] / self.materials[p.material[i]].density;
                 ParticleView {
                     position: p.position[i],
                     mass: p.mass[i],
                     volume,
-                    chi: second_moment_from_inertia(&inertia),
+                    chi,
                     inertia,
                     velocity: self.velocity_now(i),
                     acceleration: p.acceleration[i],
@@ -54,15 +66,13 @@ impl DemSystem {
                 self.neighbours.pair_i[k] as usize,
                 self.neighbours.pair_j[k] as usize,
             );
-            let branch = p.position[b] - p.position[a];
-            let normal = branch.normalize();
             internal.push(InternalContact {
                 a,
                 b,
                 force: r.force,
-                branch,
-                point: p.position[a] + normal * (p.radius[a] - 0.5 * r.overlap),
-                normal,
+                branch: p.position[b] - p.position[a],
+                point: r.point,
+                normal: r.normal,
             });
         }
         let mut external = Vec::new();
@@ -72,12 +82,10 @@ impl DemSystem {
                 continue;
             }
             let (i, w) = (slot / n_walls, slot % n_walls);
-            let wall = &self.walls[w];
-            let s = wall.signed_distance(&p.position[i]);
             external.push(ExternalContact {
                 particle: i,
                 force: r.force,
-                point: p.position[i] - wall.normal * s,
+                point: r.point,
                 source: ExternalSource::Wall(w),
             });
         }

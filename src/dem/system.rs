@@ -6,6 +6,18 @@
 //! uses v_{n−1/2}), then kick the velocities to n+1/2 (eq. 29). After a step
 //! the state is *at the force instant n*: positions, forces and
 //! accelerations belong to step n, which is when stresses are evaluated.
+//!
+//! Shapes: a sphere–sphere pair takes the exact sphere fast path; a pair
+//! with an ellipsoid goes through the cheap rejection `may_touch`, then
+//! `ellipsoid_contact` (a sphere as the ellipsoid a = b = c = r), warm
+//! started from the pair's last normal. Its contact point is the returned
+//! middle of the overlap, the torque arms run from each centroid to it, the
+//! relative velocity is that of the two material points there, and the
+//! Hertz radius is the returned R* (relative curvature at the contact).
+//! Ellipsoid–wall contacts use `ellipsoid_plane_contact` (point on the
+//! plane, R* from the curvatures at the deepest point). The poses (centre,
+//! rotation, `M = R A² Rᵀ`) of all particles are refreshed once per force
+//! evaluation into `poses`, which is allocated once.
 
 use super::boundary::load::AppliedLoad;
 use super::boundary::wall::{Wall, WallMotion};
@@ -13,9 +25,12 @@ use super::broadphase::NeighbourList;
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::sphere::sphere_sphere;
 use super::contact::{PairContacts, PairResult};
+use super::ellipsoid::{
+    ellipsoid_contact, ellipsoid_plane_contact, may_touch, ContactResult, EllipsoidPose,
+};
 use super::integrate;
 use super::material::{Material, PairLaw};
-use super::particles::Particles;
+use super::particles::{ParticleShape, Particles};
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -64,6 +79,9 @@ pub struct DemSystem {
     /// walls and loads can have fed in since (J); gravity's bound is added
     /// when checking.
     pub energy_budget: f64,
+    /// Pose of every particle at the force instant (empty when all are
+    /// spheres), refreshed in place at each force evaluation.
+    pub poses: Vec<EllipsoidPose>,
 }
 
 impl DemSystem {
@@ -87,6 +105,31 @@ impl DemSystem {
         self.neighbours.pair_i.clear();
         self.neighbours.pair_j.clear();
         self.energy_budget = self.kinetic_energy();
+        self.poses.clear();
+        if self.particles.has_ellipsoids() {
+            let p = &self.particles;
+            self.poses = (0..n)
+                .map(|i| EllipsoidPose::new(p.ellipsoid(i), p.position[i], p.orientation[i]))
+                .collect();
+        }
+    }
+
+    /// Refresh the poses to the current positions and orientations.
+    fn refresh_poses(&mut self) {
+        if self.poses.len() != self.particles.len() {
+            self.initialise_poses();
+        }
+        let p = &self.particles;
+        self.poses.par_iter_mut().enumerate().for_each(|(i, pose)| {
+            *pose = EllipsoidPose::new(pose.shape, p.position[i], p.orientation[i])
+        });
+    }
+
+    fn initialise_poses(&mut self) {
+        let p = &self.particles;
+        self.poses = (0..p.len())
+            .map(|i| EllipsoidPose::new(p.ellipsoid(i), p.position[i], p.orientation[i]))
+            .collect();
     }
 
     /// Advance one time step (see the module doc).
@@ -121,8 +164,22 @@ impl DemSystem {
             }
             p.acceleration[i] =
                 p.force[i] / p.mass[i] + self.gravity - p.velocity[i] * self.background_damping;
-            p.angular_acceleration[i] = p.torque[i].component_div(&p.inertia[i])
-                - p.angular_velocity[i] * self.background_damping;
+            p.angular_acceleration[i] = match p.shape[i] {
+                ParticleShape::Sphere => {
+                    p.torque[i].component_div(&p.inertia[i])
+                        - p.angular_velocity[i] * self.background_damping
+                }
+                // Euler's equations at the given ω (no time step to span).
+                ParticleShape::Ellipsoid => {
+                    integrate::RigidInertia::new(&p.orientation[i], &p.inertia[i])
+                        .euler_acceleration(
+                            &p.angular_velocity[i],
+                            &p.torque[i],
+                            self.background_damping,
+                            0.0,
+                        )
+                }
+            };
         }
         self.drift_pending = false;
         Ok(())
@@ -172,61 +229,93 @@ impl DemSystem {
             self.neighbours.build(&p.position, &p.radius);
             self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
         }
-        self.pair_forces();
+        if !self.poses.is_empty() || self.particles.has_ellipsoids() {
+            self.refresh_poses();
+        }
+        self.pair_forces()?;
         self.wall_forces();
         self.accumulate()
     }
 
-    /// The parallel pair loop: each pair writes only its own slots.
-    fn pair_forces(&mut self) {
+    /// The parallel pair loop: each pair writes only its own slots. A
+    /// narrow-phase failure stops the run naming the pair (the first failing
+    /// pair in list order, whatever the thread count).
+    fn pair_forces(&mut self) -> Result<()> {
         let p = &self.particles;
+        let poses = &self.poses;
         let n_materials = self.materials.len();
         let laws = &self.pair_laws;
         let dt = self.dt;
         let (pi, pj) = (&self.neighbours.pair_i, &self.neighbours.pair_j);
-        self.contacts
+        if self.contacts.warm_normal.len() != self.contacts.history.len() {
+            self.contacts.warm_normal = vec![Vector3::zeros(); self.contacts.history.len()];
+        }
+        let failure = self
+            .contacts
             .history
             .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.contacts.warm_normal.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
             .enumerate()
-            .for_each(|(c, (history, result))| {
+            .filter_map(|(c, ((history, warm), result))| {
                 let base = c * PAIR_CHUNK;
                 for k in 0..history.len() {
                     let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
-                    let (ri, rj) = (p.radius[i], p.radius[j]);
-                    let branch = p.position[j] - p.position[i];
-                    let Some(geometry) = sphere_sphere(branch, ri, rj) else {
+                    let geometry = if p.is_sphere(i) && p.is_sphere(j) {
+                        sphere_pair(p, i, j)
+                    } else {
+                        match ellipsoid_pair(&poses[i], &poses[j], &warm[k]) {
+                            Ok(g) => g,
+                            Err(reason) => return Some((base + k, i, j, reason)),
+                        }
+                    };
+                    let Some(g) = geometry else {
                         history[k] = Vector3::zeros();
+                        warm[k] = Vector3::zeros();
                         result[k] = PairResult::default();
                         continue;
                     };
-                    let n = geometry.normal;
-                    let arm_i = n * (ri - 0.5 * geometry.overlap);
-                    let arm_j = -n * (rj - 0.5 * geometry.overlap);
+                    let (arm_i, arm_j) = (g.arm_i, g.arm_j);
                     let velocity_i = p.velocity[i] + p.angular_velocity[i].cross(&arm_i);
                     let velocity_j = p.velocity[j] + p.angular_velocity[j].cross(&arm_j);
                     let mass_effective = effective_mass(p, i, j);
                     let kinematics = ContactKinematics {
-                        overlap: geometry.overlap,
-                        normal: n,
+                        overlap: g.overlap,
+                        normal: g.normal,
                         relative_velocity: velocity_j - velocity_i,
-                        radius_effective: ri * rj / (ri + rj),
+                        radius_effective: g.radius_effective,
                         mass_effective,
                     };
                     let law = &laws[p.material[i] * n_materials + p.material[j]];
                     let f = hertz_mindlin(&kinematics, law, &mut history[k], dt);
+                    warm[k] = if g.from_narrow_phase {
+                        g.normal
+                    } else {
+                        Vector3::zeros()
+                    };
                     result[k] = PairResult {
                         force: f.force,
                         torque_i: arm_i.cross(&f.force),
                         torque_j: arm_j.cross(&(-f.force)),
-                        overlap: geometry.overlap,
+                        overlap: g.overlap,
                         normal_force: f.normal_force,
                         tangential_force: f.tangential_force,
                         normal_stiffness: f.normal_stiffness,
                         mass_effective,
+                        point: g.point,
+                        normal: g.normal,
                     };
                 }
-            });
+                None
+            })
+            .min_by_key(|failure| failure.0);
+        match failure {
+            None => Ok(()),
+            Some((_, i, j, reason)) => Err(FexdemError::Simulation(format!(
+                "step {}: the contact of particles {i} and {j} could not be resolved: {reason}",
+                self.step
+            ))),
+        }
     }
 
     /// Particle–wall contacts, in parallel over particles.
@@ -236,6 +325,7 @@ impl DemSystem {
             return;
         }
         let p = &self.particles;
+        let poses = &self.poses;
         let walls = &self.walls;
         let n_materials = self.materials.len();
         let laws = &self.wall_laws;
@@ -246,22 +336,24 @@ impl DemSystem {
             .enumerate()
             .for_each(|(i, (history, result))| {
                 for (w, wall) in walls.iter().enumerate() {
-                    let s = wall.signed_distance(&p.position[i]);
-                    let overlap = p.radius[i] - s;
-                    if overlap <= 0.0 {
+                    let geometry = if p.is_sphere(i) {
+                        sphere_wall(p, i, wall)
+                    } else {
+                        ellipsoid_wall(&poses[i], wall)
+                    };
+                    let Some((overlap, point, arm, radius_effective)) = geometry else {
                         history[w] = Vector3::zeros();
                         result[w] = PairResult::default();
                         continue;
-                    }
+                    };
                     // Body A = particle, body B = wall; normal from A to B.
                     let n = -wall.normal;
-                    let arm = n * s;
                     let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
                     let kinematics = ContactKinematics {
                         overlap,
                         normal: n,
                         relative_velocity: wall.velocity - velocity_particle,
-                        radius_effective: p.radius[i],
+                        radius_effective,
                         mass_effective: p.mass[i],
                     };
                     let law = &laws[w * n_materials + p.material[i]];
@@ -275,6 +367,8 @@ impl DemSystem {
                         tangential_force: f.tangential_force,
                         normal_stiffness: f.normal_stiffness,
                         mass_effective: p.mass[i],
+                        point,
+                        normal: n,
                     };
                 }
             });
@@ -305,10 +399,10 @@ impl DemSystem {
                 self.neighbours.pair_i[k] as usize,
                 self.neighbours.pair_j[k] as usize,
             );
-            let smaller = p.radius[i].min(p.radius[j]);
+            let smaller = p.semi_axes[i].min().min(p.semi_axes[j].min());
             if r.overlap > MAX_OVERLAP_RATIO * smaller {
                 return Err(FexdemError::Simulation(format!(
-                    "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius {:.3e} m (time step too large or loading too fast)",
+                    "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
                     self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smaller
                 )));
             }
@@ -329,10 +423,11 @@ impl DemSystem {
                 continue;
             }
             let (i, w) = (slot / n_walls, slot % n_walls);
-            if r.overlap > MAX_OVERLAP_RATIO * p.radius[i] {
+            let smallest = p.semi_axes[i].min();
+            if r.overlap > MAX_OVERLAP_RATIO * smallest {
                 return Err(FexdemError::Simulation(format!(
-                    "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius {:.3e} m (particle passed through the wall, or the wall moves too fast)",
-                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, p.radius[i]
+                    "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
+                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smallest
                 )));
             }
             note_stiffness(r, &|| format!("particle {i} and wall {w}"));
@@ -405,13 +500,7 @@ impl DemSystem {
     pub fn kinetic_energy(&self) -> f64 {
         let p = &self.particles;
         (0..p.len())
-            .map(|i| {
-                0.5 * p.mass[i] * p.velocity[i].norm_squared()
-                    + 0.5
-                        * p.angular_velocity[i]
-                            .component_mul(&p.inertia[i])
-                            .dot(&p.angular_velocity[i])
-            })
+            .map(|i| 0.5 * p.mass[i] * p.velocity[i].norm_squared() + p.rotational_energy(i))
             .sum()
     }
 
@@ -444,8 +533,9 @@ impl DemSystem {
         let mut lower = Vector3::repeat(f64::INFINITY);
         let mut upper = Vector3::repeat(f64::NEG_INFINITY);
         for i in 0..p.len() {
-            lower = lower.inf(&(p.position[i] - Vector3::repeat(p.radius[i])));
-            upper = upper.sup(&(p.position[i] + Vector3::repeat(p.radius[i])));
+            let half = p.half_extent(i);
+            lower = lower.inf(&(p.position[i] - half));
+            upper = upper.sup(&(p.position[i] + half));
         }
         if p.is_empty() {
             lower = Vector3::zeros();
@@ -508,6 +598,95 @@ impl DemSystem {
         }
         count
     }
+}
+
+/// Contact geometry of one pair, whatever the shapes.
+#[derive(Clone, Copy, Debug)]
+struct PairGeometry {
+    overlap: f64,
+    /// Unit normal from i to j.
+    normal: Vector3<f64>,
+    /// Middle of the overlap (m).
+    point: Vector3<f64>,
+    /// Torque arms from the centroids of i and j to `point` (m).
+    arm_i: Vector3<f64>,
+    arm_j: Vector3<f64>,
+    /// Hertz R* (m).
+    radius_effective: f64,
+    /// Resolved by the ellipsoid narrow phase (its normal is a warm start).
+    from_narrow_phase: bool,
+}
+
+/// The sphere fast path: exact overlap, normal i → j, point at the middle
+/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`.
+#[inline]
+fn sphere_pair(p: &Particles, i: usize, j: usize) -> Option<PairGeometry> {
+    let (ri, rj) = (p.radius[i], p.radius[j]);
+    let g = sphere_sphere(p.position[j] - p.position[i], ri, rj)?;
+    let arm_i = g.normal * (ri - 0.5 * g.overlap);
+    Some(PairGeometry {
+        overlap: g.overlap,
+        normal: g.normal,
+        point: p.position[i] + arm_i,
+        arm_i,
+        arm_j: -g.normal * (rj - 0.5 * g.overlap),
+        radius_effective: ri * rj / (ri + rj),
+        from_narrow_phase: false,
+    })
+}
+
+/// A pair with an ellipsoid: rejection test, then the narrow phase warm
+/// started from `warm` (zero: cold). `Err` carries the failure reason.
+#[inline]
+fn ellipsoid_pair(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    warm: &Vector3<f64>,
+) -> std::result::Result<Option<PairGeometry>, super::ellipsoid::ContactFailure> {
+    // a.center, b.center are the particles' centroids at this force instant.
+    if !may_touch(a, b, 0.0) {
+        return Ok(None);
+    }
+    let warm_start = (warm.norm_squared() > 0.0).then_some(*warm);
+    match ellipsoid_contact(a, b, warm_start) {
+        ContactResult::Separated => Ok(None),
+        ContactResult::Touching(c) => Ok(Some(PairGeometry {
+            overlap: c.overlap,
+            normal: c.normal,
+            point: c.point,
+            arm_i: c.point - a.center,
+            arm_j: c.point - b.center,
+            radius_effective: c.radius_effective,
+            from_narrow_phase: true,
+        })),
+        ContactResult::Failed(reason) => Err(reason),
+    }
+}
+
+/// A particle–wall contact: overlap (m), point on the plane (m), torque
+/// arm from the centroid to it (m), Hertz R* (m).
+type WallGeometry = (f64, Vector3<f64>, Vector3<f64>, f64);
+
+/// Sphere against a wall: `δ = r − s`, point on the plane `x − s n`, `R* = r`.
+#[inline]
+fn sphere_wall(p: &Particles, i: usize, wall: &Wall) -> Option<WallGeometry> {
+    let s = wall.signed_distance(&p.position[i]);
+    let overlap = p.radius[i] - s;
+    let arm = -wall.normal * s;
+    (overlap > 0.0).then(|| (overlap, p.position[i] + arm, arm, p.radius[i]))
+}
+
+/// Ellipsoid against a wall: the exact support-point contact.
+#[inline]
+fn ellipsoid_wall(pose: &EllipsoidPose, wall: &Wall) -> Option<WallGeometry> {
+    ellipsoid_plane_contact(pose, &wall.point, &wall.normal).map(|c| {
+        (
+            c.overlap,
+            c.point,
+            c.point - pose.center,
+            c.radius_effective,
+        )
+    })
 }
 
 /// m* of two particles; a fixed particle counts as infinitely heavy.
@@ -590,6 +769,7 @@ impl DemSystem {
                 upper + Vector3::repeat(margin),
             ),
             energy_budget: 0.0,
+            poses: Vec::new(),
         };
         system.initialise();
         system

@@ -13,6 +13,7 @@ use super::broadphase::NeighbourList;
 use nalgebra::Vector3;
 
 /// What the law produced for one pair (or one particle–wall contact) this step.
+/// `point` and `normal` are set for touching contacts only.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PairResult {
     /// Force on the first body by the second (N).
@@ -31,6 +32,12 @@ pub struct PairResult {
     pub normal_stiffness: f64,
     /// Effective mass m* (kg), for the stable-time-step check.
     pub mass_effective: f64,
+    /// Contact point (m): the middle of the overlap for a pair, the foot of
+    /// the deepest point on the plane for a wall (DESIGN.md).
+    pub point: Vector3<f64>,
+    /// Unit contact normal from the first body to the second (for a wall
+    /// contact: from the particle into the wall, `-wall.normal`).
+    pub normal: Vector3<f64>,
 }
 
 /// Per-pair contact state, parallel to the neighbour list.
@@ -38,16 +45,21 @@ pub struct PairResult {
 pub struct PairContacts {
     /// Tangential displacement history ξ (m), zero when not touching.
     pub history: Vec<Vector3<f64>>,
+    /// Last step's contact normal of the pair (i → j), the warm start of the
+    /// ellipsoid narrow phase; zero when not touching (or sphere–sphere).
+    pub warm_normal: Vec<Vector3<f64>>,
     /// This step's results.
     pub result: Vec<PairResult>,
 }
 
 impl PairContacts {
-    /// Carry the tangential history of `old` pairs over to the pairs of the
+    /// Carry the tangential history and warm-start normal of `old` pairs over to the pairs of the
     /// freshly built list `new` by a merge of the two (i, j)-sorted lists.
     pub fn rebuild(&mut self, old: (&[u32], &[u32]), new: &NeighbourList) {
         let (old_i, old_j) = old;
         let mut history = vec![Vector3::zeros(); new.len()];
+        let mut warm_normal = vec![Vector3::zeros(); new.len()];
+        let has_warm = self.warm_normal.len() == self.history.len();
         let mut k_old = 0;
         for (k, (&i, &j)) in new.pair_i.iter().zip(&new.pair_j).enumerate() {
             while k_old < old_i.len() && (old_i[k_old], old_j[k_old]) < (i, j) {
@@ -55,9 +67,13 @@ impl PairContacts {
             }
             if k_old < old_i.len() && (old_i[k_old], old_j[k_old]) == (i, j) {
                 history[k] = self.history[k_old];
+                if has_warm {
+                    warm_normal[k] = self.warm_normal[k_old];
+                }
             }
         }
         self.history = history;
+        self.warm_normal = warm_normal;
         self.result.clear();
         self.result.resize(new.len(), PairResult::default());
     }
