@@ -1,4 +1,4 @@
-//! `fexdem bench [--shape sphere] [--n N] [--steps S] [--input packing.csv]
+//! `fexdem bench [--shape sphere|ellipsoid] [--n N] [--steps S] [--input packing.csv]
 //! [--export packing.csv] [--json] [--threads N]`
 //!
 //! Times the engine on a settled dense bed of polydisperse quartz spheres
@@ -7,19 +7,30 @@
 //! side walls, under gravity, dt = 5e-7 s, starting from rest without
 //! contact history — the set-up of `shared/PEERS.md`, so that LAMMPS and
 //! LIGGGHTS can run the same packing.
+//!
+//! `--shape ellipsoid`: the same bed with tri-axial ellipsoids of aspect
+//! 1 : 0.8 : 0.6, major semi-axis a = 1–2.5 mm, random orientations,
+//! generated in their bounding spheres and settled the same way. The sphere
+//! bed of the same n and seed is then settled too and both are timed one
+//! right after the other, so that the reported cost ratio (ellipsoid /
+//! sphere time per particle-step, the target ≤ 5) is measured under
+//! the same machine load.
 
 use crate::dem::boundary::wall::{Wall, WallMotion};
 use crate::dem::material::{Damping, Material};
-use crate::dem::packing::{random_spheres, GenerateSpec};
+use crate::dem::packing::{random_orientations, random_spheres, GenerateSpec};
 use crate::dem::particles::{ParticleSeed, Particles};
 use crate::dem::system::DemSystem;
 use crate::error::{FexdemError, Result};
-use crate::io::packing_csv::{packing_text, read_packing};
+use crate::io::packing_csv::{packing_text, read_packing, PackingEntry};
 use crate::io::run_output::write_file;
 use clap::Args;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::path::PathBuf;
 use std::time::Instant;
+
+/// Semi-axes per unit major semi-axis of the ellipsoid bench, the paper's.
+pub const BENCH_ASPECT: [f64; 3] = [1.0, 0.8, 0.6];
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {
@@ -66,69 +77,123 @@ pub fn quartz() -> Material {
 }
 
 pub fn run(args: &BenchArgs) -> Result<()> {
-    if args.shape != "sphere" {
-        return Err(FexdemError::BadInput(format!(
-            "--shape {}: only \"sphere\" is available yet",
-            args.shape
-        )));
-    }
-    super::with_threads(args.threads, || bench(args))?
-}
-
-fn bench(args: &BenchArgs) -> Result<()> {
-    let spheres: Vec<(Vector3<f64>, f64)> = match &args.input {
-        Some(path) => read_packing(path, 0)?
-            .into_iter()
-            .map(|s| (s.position, s.radius))
-            .collect(),
-        None => {
-            if !args.json {
-                eprintln!("fexdem bench: settling a bed of {} spheres ...", args.n);
-            }
-            settled_bed(args.n, args.seed)?
+    let aspect = match args.shape.as_str() {
+        "sphere" => None,
+        "ellipsoid" => Some(Vector3::from(BENCH_ASPECT)),
+        other => {
+            return Err(FexdemError::BadInput(format!(
+                "--shape {other}: expected \"sphere\" or \"ellipsoid\""
+            )))
         }
     };
-    let mut system = bed_system(&spheres);
+    super::with_threads(args.threads, || bench(args, aspect))?
+}
+
+/// One timed run.
+struct Timing {
+    n: usize,
+    wall_s: f64,
+    rate: f64,
+    coordination: f64,
+    builds: u64,
+}
+
+fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
+    let bed = match &args.input {
+        Some(path) => read_packing(path, 0)?,
+        None => {
+            if !args.json {
+                eprintln!(
+                    "fexdem bench: settling a bed of {} {}s ...",
+                    args.n, args.shape
+                );
+            }
+            settled_bed(args.n, args.seed, aspect)?
+        }
+    };
+    let mut system = bed_system(&bed)?;
     if let Some(path) = &args.export {
         write_file(path, &packing_text(&system.particles))?;
     }
-    system.reset_motion();
+    // The reference sphere bed of an ellipsoid bench, settled before timing.
+    let mut reference = match aspect {
+        Some(_) => {
+            if !args.json {
+                eprintln!(
+                    "fexdem bench: settling the reference bed of {} spheres ...",
+                    args.n
+                );
+            }
+            Some(bed_system(&settled_bed(args.n, args.seed, None)?)?)
+        }
+        None => None,
+    };
+    let timing = time_steps(&mut system, args.steps)?;
+    let reference = match reference.as_mut() {
+        Some(spheres) => Some(time_steps(spheres, args.steps)?),
+        None => None,
+    };
     let threads = rayon::current_num_threads();
-    let start = Instant::now();
-    for _ in 0..args.steps {
-        system.step()?;
-    }
-    let wall_s = start.elapsed().as_secs_f64();
-    let n = system.particles.len();
-    let rate = n as f64 * args.steps as f64 / wall_s / threads as f64;
-    let coordination = 2.0 * system.contacts.touching() as f64 / n as f64;
+    let ratio = reference.as_ref().map(|r| r.rate / timing.rate);
     if args.json {
-        println!(
-            "{}",
-            serde_json::json!({
-                "shape": args.shape, "n": n, "steps": args.steps, "threads": threads,
-                "wall_s": wall_s, "particle_steps_per_second_per_core": rate,
-                "coordination": coordination,
-                "neighbour_builds": system.neighbours.builds,
-            })
-        );
+        let mut out = serde_json::json!({
+            "shape": args.shape, "n": timing.n, "steps": args.steps, "threads": threads,
+            "wall_s": timing.wall_s, "particle_steps_per_second_per_core": timing.rate,
+            "coordination": timing.coordination,
+            "neighbour_builds": timing.builds,
+        });
+        if let Some(r) = &reference {
+            out["sphere"] = serde_json::json!({
+                "n": r.n, "wall_s": r.wall_s, "particle_steps_per_second_per_core": r.rate,
+                "coordination": r.coordination, "neighbour_builds": r.builds,
+            });
+            out["cost_ratio_to_sphere"] = serde_json::json!(ratio);
+        }
+        println!("{out}");
     } else {
-        println!(
-            "{} {} spheres x {} steps on {} thread(s): {:.3} s, {:.3e} particle-steps/s/core, coordination {:.2}, {} neighbour-list builds",
-            args.shape, n, args.steps, threads, wall_s, rate, coordination, system.neighbours.builds
-        );
+        let report = |shape: &str, t: &Timing| {
+            println!(
+                "{shape} {} particles x {} steps on {threads} thread(s): {:.3} s, {:.3e} particle-steps/s/core, coordination {:.2}, {} neighbour-list builds",
+                t.n, args.steps, t.wall_s, t.rate, t.coordination, t.builds
+            )
+        };
+        report(&args.shape, &timing);
+        if let (Some(r), Some(ratio)) = (&reference, ratio) {
+            report("sphere", r);
+            println!("cost per particle-step, ellipsoid / sphere: {ratio:.2} (target <= 5)");
+        }
     }
     Ok(())
 }
 
+/// Time `steps` steps from rest without contact history.
+fn time_steps(system: &mut DemSystem, steps: u64) -> Result<Timing> {
+    system.reset_motion();
+    let threads = rayon::current_num_threads();
+    let start = Instant::now();
+    for _ in 0..steps {
+        system.step()?;
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let n = system.particles.len();
+    Ok(Timing {
+        n,
+        wall_s,
+        rate: n as f64 * steps as f64 / wall_s / threads as f64,
+        coordination: 2.0 * system.contacts.touching() as f64 / n as f64,
+        builds: system.neighbours.builds,
+    })
+}
+
 /// The box walls of a bed: floor z = 0 and four side walls around the
 /// particles' horizontal extent (no top), all of quartz.
-fn bed_walls(spheres: &[(Vector3<f64>, f64)]) -> Vec<Wall> {
+fn bed_walls(particles: &Particles) -> Vec<Wall> {
     let mut lower = Vector3::repeat(f64::INFINITY);
     let mut upper = Vector3::repeat(f64::NEG_INFINITY);
-    for (x, r) in spheres {
-        lower = lower.inf(&(x - Vector3::repeat(*r)));
-        upper = upper.sup(&(x + Vector3::repeat(*r)));
+    for i in 0..particles.len() {
+        let half = particles.half_extent(i);
+        lower = lower.inf(&(particles.position[i] - half));
+        upper = upper.sup(&(particles.position[i] + half));
     }
     let wall =
         |point: Vector3<f64>, normal: Vector3<f64>| Wall::new(point, normal, 0, WallMotion::Fixed);
@@ -142,36 +207,32 @@ fn bed_walls(spheres: &[(Vector3<f64>, f64)]) -> Vec<Wall> {
 }
 
 /// The bench system of a packing: walls, gravity, no background damping.
-pub fn bed_system(spheres: &[(Vector3<f64>, f64)]) -> DemSystem {
+pub fn bed_system(bed: &[PackingEntry]) -> Result<DemSystem> {
     let material = quartz();
     let mut particles = Particles::default();
-    for (x, r) in spheres {
-        particles.push_sphere(
-            &ParticleSeed {
-                position: *x,
-                radius: *r,
-                orientation: UnitQuaternion::identity(),
-                velocity: Vector3::zeros(),
-                angular_velocity: Vector3::zeros(),
-                material: 0,
-                fixed: false,
-            },
-            material.density,
-        );
+    for (k, entry) in bed.iter().enumerate() {
+        let mut seed = entry.seed.clone();
+        seed.material = 0;
+        particles
+            .push(&seed, entry.semi_axes, material.density)
+            .map_err(|e| FexdemError::BadInput(format!("bench packing, particle {k}: {e}")))?;
     }
-    let walls = bed_walls(spheres);
+    let walls = bed_walls(&particles);
     let mut system = DemSystem::new(particles, vec![material], walls, BENCH_DT);
     system.gravity = Vector3::new(0.0, 0.0, -9.81);
-    system
+    Ok(system)
 }
 
-/// Generate and settle a dense bed of `n` spheres (r = 1–2.5 mm).
+/// Generate and settle a dense bed of `n` spheres (r = 1–2.5 mm), or of
+/// ellipsoids with semi-axes `a · aspect` (a = 1–2.5 mm) in random
+/// orientations.
 ///
-/// Random sequential addition at solid fraction ≈ 0.3 in a box of height
-/// 0.6 L, then a fast settle under 50 g with background damping α = 200/s,
-/// then a relaxation under 1 g until the unbalanced force ratio is below
-/// 1e-3: a packing at rest under its own weight.
-pub fn settled_bed(n: usize, seed: u64) -> Result<Vec<(Vector3<f64>, f64)>> {
+/// Random sequential addition of the (bounding) spheres at solid fraction
+/// ≈ 0.3 in a box of height 0.6 L, then a fast settle under 50 g with
+/// background damping α = 200/s, then a relaxation under 1 g until the
+/// unbalanced force ratio is below 1e-3: a packing at rest under its own
+/// weight.
+pub fn settled_bed(n: usize, seed: u64, aspect: Option<Vector3<f64>>) -> Result<Vec<PackingEntry>> {
     // Mean sphere volume for radii uniform in [a, b]: 4/3 π E[r³],
     // E[r³] = (b⁴ − a⁴) / (4 (b − a)).
     let (a, b) = (1.0e-3_f64, 2.5e-3_f64);
@@ -186,14 +247,42 @@ pub fn settled_bed(n: usize, seed: u64) -> Result<Vec<(Vector3<f64>, f64)>> {
         upper: Vector3::new(side, side, 0.6 * side),
         seed,
     })?;
-    let mut system = bed_system(&spheres);
+    let orientations = match aspect {
+        Some(_) => random_orientations(n, seed),
+        None => vec![UnitQuaternion::identity(); n],
+    };
+    let bed: Vec<PackingEntry> = spheres
+        .into_iter()
+        .zip(orientations)
+        .map(|((x, r), orientation)| PackingEntry {
+            seed: ParticleSeed {
+                position: x,
+                radius: r,
+                orientation,
+                velocity: Vector3::zeros(),
+                angular_velocity: Vector3::zeros(),
+                material: 0,
+                fixed: false,
+            },
+            semi_axes: aspect.map(|s| s * r),
+        })
+        .collect();
+    let mut system = bed_system(&bed)?;
     system.background_damping = 200.0;
     system.gravity = Vector3::new(0.0, 0.0, -50.0 * 9.81);
     settle(&mut system, 1e-2, 200_000)?;
     system.gravity = Vector3::new(0.0, 0.0, -9.81);
     settle(&mut system, 1e-3, 100_000)?;
     let p = &system.particles;
-    Ok((0..p.len()).map(|i| (p.position[i], p.radius[i])).collect())
+    Ok(bed
+        .into_iter()
+        .enumerate()
+        .map(|(i, mut entry)| {
+            entry.seed.position = p.position[i];
+            entry.seed.orientation = p.orientation[i];
+            entry
+        })
+        .collect())
 }
 
 /// Step until the unbalanced force ratio is below `ratio` (checked every

@@ -7,7 +7,7 @@ use crate::dem::boundary::wall::{Wall, WallMotion, DEFAULT_SERVO_GAIN};
 use crate::dem::broadphase::NeighbourList;
 use crate::dem::contact::PairContacts;
 use crate::dem::material::{Damping, Material, PairLaw};
-use crate::dem::packing::{random_spheres, GenerateSpec};
+use crate::dem::packing::{random_orientations, random_spheres, GenerateSpec};
 use crate::dem::particles::{ParticleSeed, Particles};
 use crate::dem::scenario::Scenario;
 use crate::dem::snapshot::StressOverrides;
@@ -166,10 +166,16 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
 
     let mut particles = Particles::default();
     let mut used = vec![false; n_materials];
-    let add = |p: &mut Particles, seed: ParticleSeed, used: &mut Vec<bool>| {
+    let add = |p: &mut Particles,
+               seed: ParticleSeed,
+               semi_axes: Option<Vector3<f64>>,
+               used: &mut Vec<bool>,
+               key: &str|
+     -> Result<()> {
         used[seed.material] = true;
         let density = materials[seed.material].density;
-        p.push_sphere(&seed, density);
+        p.push(&seed, semi_axes, density)
+            .map_err(|e| bad(file, format!("{key}: {e}")))
     };
     if let Some(section) = &config.particles {
         match (&section.generate, &section.file) {
@@ -183,22 +189,7 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                 let key = "[particles] generate";
                 let material =
                     material_index(file, &format!("{key}.material"), &materials, &g.material)?;
-                if let Some(shape) = &g.shape {
-                    if shape != "sphere" {
-                        return Err(bad(
-                            file,
-                            format!(
-                                "{key}.shape: `{shape}` is not available yet (expected \"sphere\")"
-                            ),
-                        ));
-                    }
-                }
-                if g.aspect.is_some() {
-                    return Err(bad(
-                        file,
-                        format!("{key}.aspect: only for ellipsoids, which are not available yet"),
-                    ));
-                }
+                let aspect = generated_aspect(file, key, g)?;
                 positive(file, &format!("{key}.radius_min"), g.radius_min)?;
                 positive(file, &format!("{key}.radius_max"), g.radius_max)?;
                 if g.radius_max < g.radius_min {
@@ -219,20 +210,26 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                     upper,
                     seed,
                 })?;
-                for (x, r) in spheres {
+                let orientations = match aspect {
+                    Some(_) => random_orientations(spheres.len(), seed),
+                    None => vec![UnitQuaternion::identity(); spheres.len()],
+                };
+                for ((x, r), orientation) in spheres.into_iter().zip(orientations) {
                     add(
                         &mut particles,
                         ParticleSeed {
                             position: x,
                             radius: r,
-                            orientation: UnitQuaternion::identity(),
+                            orientation,
                             velocity: Vector3::zeros(),
                             angular_velocity: Vector3::zeros(),
                             material,
                             fixed: false,
                         },
+                        aspect.map(|s| s * r),
                         &mut used,
-                    );
+                        key,
+                    )?;
                 }
             }
             (None, Some(csv)) => {
@@ -245,8 +242,17 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                 })?;
                 let material = material_index(file, key, &materials, name)?;
                 let path = base.join(csv);
-                for seed in crate::io::packing_csv::read_packing(&path, material)? {
-                    add(&mut particles, seed, &mut used);
+                for (row, entry) in crate::io::packing_csv::read_packing(&path, material)?
+                    .into_iter()
+                    .enumerate()
+                {
+                    add(
+                        &mut particles,
+                        entry.seed,
+                        entry.semi_axes,
+                        &mut used,
+                        &format!("{}: particle {row}", path.display()),
+                    )?;
                 }
             }
             (None, None) => {
@@ -260,18 +266,25 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
     for (k, p) in config.particle.iter().enumerate() {
         let key = format!("[[particle]] {k}");
         let material = material_index(file, &format!("{key}.material"), &materials, &p.material)?;
-        if p.semi_axes.is_some() {
-            return Err(bad(
-                file,
-                format!("{key}.semi_axes: ellipsoids are not available yet; give `radius`"),
-            ));
-        }
-        let radius = positive(
-            file,
-            &format!("{key}.radius"),
-            p.radius
-                .ok_or_else(|| bad(file, format!("{key}: `radius` is required")))?,
-        )?;
+        let (radius, semi_axes) = match (p.radius, p.semi_axes) {
+            (Some(_), Some(_)) => {
+                return Err(bad(
+                    file,
+                    format!("{key}: give either `radius` (sphere) or `semi_axes` (ellipsoid), not both"),
+                ))
+            }
+            (Some(r), None) => (positive(file, &format!("{key}.radius"), r)?, None),
+            (None, Some(s)) => {
+                let axes = finite3(file, &format!("{key}.semi_axes"), s)?;
+                (axes.x, Some(axes))
+            }
+            (None, None) => {
+                return Err(bad(
+                    file,
+                    format!("{key}: `radius` (sphere) or `semi_axes = [a, b, c]` (ellipsoid, a ≥ b ≥ c) is required"),
+                ))
+            }
+        };
         let orientation = match p.orientation {
             None => UnitQuaternion::identity(),
             Some(q) => {
@@ -306,8 +319,10 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                 material,
                 fixed: p.fixed,
             },
+            semi_axes,
             &mut used,
-        );
+            &format!("{key}.semi_axes"),
+        )?;
     }
 
     // Pair laws: a material with itself uses its own values; two different
@@ -538,6 +553,43 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
     })
 }
 
+/// The semi-axes per unit major semi-axis of generated ellipsoids,
+/// `aspect / aspect[0]` (default the paper's 1 : 0.8 : 0.6), or `None` for
+/// spheres.
+fn generated_aspect(
+    file: &str,
+    key: &str,
+    g: &crate::config::schema::GenerateSection,
+) -> Result<Option<Vector3<f64>>> {
+    match g.shape.as_deref() {
+        None | Some("sphere") => {
+            if g.aspect.is_some() {
+                return Err(bad(
+                    file,
+                    format!("{key}.aspect: only for shape = \"ellipsoid\""),
+                ));
+            }
+            Ok(None)
+        }
+        Some("ellipsoid") => {
+            let a = g.aspect.unwrap_or([1.0, 0.8, 0.6]);
+            let ordered =
+                a.iter().all(|x| x.is_finite() && *x > 0.0) && a[0] >= a[1] && a[1] >= a[2];
+            if !ordered {
+                return Err(bad(
+                    file,
+                    format!("{key}.aspect: expected [1, b/a, c/a] with 1 ≥ b/a ≥ c/a > 0 (e.g. [1, 0.8, 0.6]), got {a:?}"),
+                ));
+            }
+            Ok(Some(Vector3::new(1.0, a[1] / a[0], a[2] / a[0])))
+        }
+        Some(other) => Err(bad(
+            file,
+            format!("{key}.shape: unknown shape `{other}` (expected \"sphere\" or \"ellipsoid\")"),
+        )),
+    }
+}
+
 fn box_of(file: &str, key: &str, b: [f64; 6]) -> Result<(Vector3<f64>, Vector3<f64>)> {
     let lower = Vector3::new(b[0], b[1], b[2]);
     let upper = Vector3::new(b[3], b[4], b[5]);
@@ -553,6 +605,7 @@ fn default_domain(p: &Particles, walls: &[Wall]) -> (Vector3<f64>, Vector3<f64>)
     let mut lower = Vector3::repeat(f64::INFINITY);
     let mut upper = Vector3::repeat(f64::NEG_INFINITY);
     for (x, r) in p.position.iter().zip(&p.radius) {
+        // r: the bounding radius (a for an ellipsoid).
         lower = lower.inf(&(x - Vector3::repeat(*r)));
         upper = upper.sup(&(x + Vector3::repeat(*r)));
     }

@@ -1,9 +1,14 @@
 //! Specimen generation: random sequential addition of non-overlapping
 //! polydisperse spheres in a box (seeded, reproducible), ordered along the
 //! cells of a grid so that neighbours are close in memory.
+//!
+//! Ellipsoids are generated in their bounding spheres (radius = the major
+//! semi-axis a), so they never overlap whatever their orientation; the
+//! orientations are uniform random rotations ([`random_orientations`]). The
+//! loose specimen then settles by deposition.
 
 use crate::error::{FexdemError, Result};
-use nalgebra::Vector3;
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -99,6 +104,28 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
         }
     }
     Ok(sort_along_cells(placed, spec.lower, cell))
+}
+
+/// `count` rotations uniformly distributed on SO(3) (Shoemake's method:
+/// `q = (sqrt(1−u₁) sin 2πu₂, sqrt(1−u₁) cos 2πu₂, sqrt(u₁) sin 2πu₃,
+/// sqrt(u₁) cos 2πu₃)` with u uniform in [0, 1)³), seeded. The stream is
+/// separate from the positions' (seed offset), so adding orientations does
+/// not change where the particles are.
+pub fn random_orientations(count: usize, seed: u64) -> Vec<UnitQuaternion<f64>> {
+    use std::f64::consts::TAU;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
+    (0..count)
+        .map(|_| {
+            let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+            let (s1, s2) = ((1.0 - u1).sqrt(), u1.sqrt());
+            UnitQuaternion::from_quaternion(Quaternion::new(
+                s2 * (TAU * u3).cos(),
+                s1 * (TAU * u2).sin(),
+                s1 * (TAU * u2).cos(),
+                s2 * (TAU * u3).sin(),
+            ))
+        })
+        .collect()
 }
 
 /// Order particles by their cell on a grid of side `cell`, z-order
