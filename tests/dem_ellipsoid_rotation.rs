@@ -74,7 +74,10 @@ fn torque_free_top_conserves_energy_and_angular_momentum() {
     // rounded operations (two rotations, J and J⁻¹ products), each ≤ ε =
     // 1.1e-16 relative, and the worst case accumulates linearly: 1e5 · 10 ε
     // = 1.1e-10. (Measured: 4.3e-11, a linear drift of ~4 ε per step.)
-    assert!(worst_l < 1e5 * 10.0 * f64::EPSILON / 2.0, "angular momentum drift {worst_l:e}");
+    assert!(
+        worst_l < 1e5 * 10.0 * f64::EPSILON / 2.0,
+        "angular momentum drift {worst_l:e}"
+    );
     // The scheme is second order and symmetric: the energy error is
     // bounded, O((|ω|Δt)²) = O(1e-7), without secular drift.
     assert!(
@@ -112,7 +115,10 @@ fn stored_angular_acceleration_obeys_euler_equations() {
         worst = worst.max((fd - accelerations[n]).norm() / accelerations[n].norm());
     }
     println!("dΩ vs central difference of Ω: {worst:.2e}");
-    assert!(worst < 1e-5, "angular acceleration vs finite difference: {worst:e}");
+    assert!(
+        worst < 1e-5,
+        "angular acceleration vs finite difference: {worst:e}"
+    );
 }
 
 /// Spin ω0 = 100 rad/s about a body axis with a 1e-6 relative perturbation;
@@ -131,7 +137,12 @@ fn spin_about(axis: usize) -> (f64, f64) {
         s.step().expect("step");
         let w = body_omega(&s) / 100.0;
         along = along.min(w[axis]);
-        across = across.max((0..3).filter(|&k| k != axis).map(|k| w[k].abs()).fold(0.0, f64::max));
+        across = across.max(
+            (0..3)
+                .filter(|&k| k != axis)
+                .map(|k| w[k].abs())
+                .fold(0.0, f64::max),
+        );
     }
     (along, across)
 }
@@ -139,13 +150,19 @@ fn spin_about(axis: usize) -> (f64, f64) {
 #[test]
 fn intermediate_axis_is_unstable_and_the_others_are_stable() {
     let (along, across) = spin_about(1);
-    assert!(along < -0.5, "spin about the intermediate axis b did not flip (min ω_b/ω0 = {along})");
+    assert!(
+        along < -0.5,
+        "spin about the intermediate axis b did not flip (min ω_b/ω0 = {along})"
+    );
     assert!(across > 0.5);
     for axis in [0, 2] {
         let (along, across) = spin_about(axis);
         // Stable: the perturbation 1e-6 oscillates with an amplitude of the
         // same order, (I ratio)^(1/2) ≲ 2 times the initial one.
         assert!(along > 0.999_999, "axis {axis}: ω along dropped to {along}");
-        assert!(across < 1e-5, "axis {axis}: perpendicular spin grew to {across:e}");
+        assert!(
+            across < 1e-5,
+            "axis {axis}: perpendicular spin grew to {across:e}"
+        );
     }
 }

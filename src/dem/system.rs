@@ -107,14 +107,12 @@ impl DemSystem {
         self.energy_budget = self.kinetic_energy();
         self.poses.clear();
         if self.particles.has_ellipsoids() {
-            let p = &self.particles;
-            self.poses = (0..n)
-                .map(|i| EllipsoidPose::new(p.ellipsoid(i), p.position[i], p.orientation[i]))
-                .collect();
+            self.initialise_poses();
         }
     }
 
-    /// Refresh the poses to the current positions and orientations.
+    /// Refresh the poses to the current positions and orientations (all
+    /// particles, spheres too: a sphere meets an ellipsoid as a = b = c = r).
     fn refresh_poses(&mut self) {
         if self.poses.len() != self.particles.len() {
             self.initialise_poses();
@@ -229,7 +227,7 @@ impl DemSystem {
             self.neighbours.build(&p.position, &p.radius);
             self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
         }
-        if !self.poses.is_empty() || self.particles.has_ellipsoids() {
+        if !self.poses.is_empty() {
             self.refresh_poses();
         }
         self.pair_forces()?;
