@@ -444,7 +444,22 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
             }
             let offset = match l.point {
                 Some(p) => finite3(file, &format!("{key}.point"), p)?,
-                None => AppliedLoad::default_offset(&force, particles.radius[id]),
+                None if particles.is_sphere(id) => {
+                    AppliedLoad::default_offset(&force, particles.radius[id])
+                }
+                // An ellipsoid: its surface point opposite the force, the
+                // support point along −f (zero offset for a zero force).
+                None => {
+                    let pose = crate::dem::ellipsoid::EllipsoidPose::new(
+                        particles.ellipsoid(id),
+                        Vector3::zeros(),
+                        particles.orientation[id],
+                    );
+                    match (-force).try_normalize(0.0) {
+                        Some(u) => pose.support(&u),
+                        None => Vector3::zeros(),
+                    }
+                }
             };
             loads.push(AppliedLoad {
                 particle: id,
