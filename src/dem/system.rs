@@ -106,6 +106,7 @@ impl DemSystem {
             self.dt,
         );
         self.drift_pending = true;
+        self.account_boundary_work();
         self.check_state()
     }
 
@@ -147,6 +148,14 @@ impl DemSystem {
     }
 
     fn move_walls(&mut self) {
+        for w in &mut self.walls {
+            w.point += w.velocity * self.dt;
+        }
+    }
+
+    /// Add the most work walls and loads can have done over this step,
+    /// `Σ |F·v| Δt` with the new half-step velocities, to the energy budget.
+    fn account_boundary_work(&mut self) {
         let work: f64 = self
             .walls
             .iter()
@@ -158,9 +167,6 @@ impl DemSystem {
             .map(|l| l.force.dot(&self.particles.velocity[l.particle]).abs() * self.dt)
             .sum();
         self.energy_budget += work + load_work;
-        for w in &mut self.walls {
-            w.point += w.velocity * self.dt;
-        }
     }
 
     /// All forces and torques of step n at the current positions.
