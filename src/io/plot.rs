@@ -171,10 +171,18 @@ fn draw<DB: DrawingBackend>(
     register_font();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     match axis_ranges(plot) {
-        None if plot.log_y => draw_chart(root, plot, 0.0..1.0, (1.0..10.0).log_scale(), false),
-        None => draw_chart(root, plot, 0.0..1.0, 0.0..1.0, false),
-        Some((x, y)) if plot.log_y => draw_chart(root, plot, x, y.log_scale(), true),
-        Some((x, y)) => draw_chart(root, plot, x, y, true),
+        None if plot.log_y => {
+            let y = (1.0..10.0).log_scale();
+            draw_chart(root, plot, 0.0..1.0, y, TickFormat::PerValue, false)
+        }
+        None => draw_chart(root, plot, 0.0..1.0, 0.0..1.0, TickFormat::Fixed(1), false),
+        Some((x, y)) if plot.log_y => {
+            draw_chart(root, plot, x, y.log_scale(), TickFormat::PerValue, true)
+        }
+        Some((x, y)) => {
+            let ticks = TickFormat::for_range(y.start, y.end);
+            draw_chart(root, plot, x, y, ticks, true)
+        }
     }
 }
 
@@ -183,6 +191,7 @@ fn draw_chart<DB, Y>(
     plot: &LinePlot<'_>,
     x_range: Range<f64>,
     y_range: Y,
+    y_ticks: TickFormat,
     has_data: bool,
 ) -> std::result::Result<(), String>
 where
@@ -191,6 +200,7 @@ where
     Y::CoordDescType: ValueFormatter<f64>,
 {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    let x_ticks = TickFormat::for_range(x_range.start, x_range.end);
     let mut chart = ChartBuilder::on(root)
         .caption(plot.title, ("sans-serif", 30))
         .margin(20)
@@ -204,8 +214,8 @@ where
         .y_desc(plot.y_label)
         .axis_desc_style(("sans-serif", 22))
         .label_style(("sans-serif", 16))
-        .x_label_formatter(&|v| tick_label(*v))
-        .y_label_formatter(&|v| tick_label(*v))
+        .x_label_formatter(&|v| x_ticks.format(*v))
+        .y_label_formatter(&|v| y_ticks.format(*v))
         .draw()
         .map_err(err)?;
     if !has_data {
@@ -248,14 +258,53 @@ where
     Ok(())
 }
 
-/// Axis tick text: plain for moderate magnitudes, scientific otherwise.
-fn tick_label(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 || (1e-3..1e5).contains(&a) {
-        let s = format!("{v:.4}");
-        let s = s.trim_end_matches('0').trim_end_matches('.');
-        s.to_owned()
+/// How the ticks of one axis are written: one style for the whole axis.
+#[derive(Debug, Clone, Copy)]
+enum TickFormat {
+    /// Plain decimals with this many digits after the point.
+    Fixed(usize),
+    /// Scientific, 2 decimals.
+    Scientific,
+    /// Each value on its own (log axes span decades).
+    PerValue,
+}
+
+impl TickFormat {
+    /// Plain decimals when the axis magnitude is moderate (1e-2 ≤ max|v| <
+    /// 1e5), enough of them to resolve a tenth of the span; else scientific.
+    fn for_range(lo: f64, hi: f64) -> Self {
+        let magnitude = lo.abs().max(hi.abs());
+        let span = (hi - lo).abs().max(f64::MIN_POSITIVE);
+        if (1e-2..1e5).contains(&magnitude) {
+            let digits = (1.0 - (span / 10.0).log10().floor()).clamp(0.0, 6.0);
+            Self::Fixed(digits as usize)
+        } else {
+            Self::Scientific
+        }
+    }
+
+    fn format(self, v: f64) -> String {
+        match self {
+            Self::Fixed(digits) => trim_zeros(format!("{v:.digits$}")),
+            Self::Scientific if v == 0.0 => "0".to_owned(),
+            Self::Scientific => format!("{v:.2e}"),
+            Self::PerValue => {
+                let a = v.abs();
+                if (1e-3..1e5).contains(&a) {
+                    trim_zeros(format!("{v:.4}"))
+                } else {
+                    format!("{v:.1e}")
+                }
+            }
+        }
+    }
+}
+
+/// "0.2500" → "0.25", "3.000" → "3".
+fn trim_zeros(s: String) -> String {
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_owned()
     } else {
-        format!("{v:.2e}")
+        s
     }
 }

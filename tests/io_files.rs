@@ -1,0 +1,240 @@
+//! CSV tables, packing input, atomic files and output directories, progress.
+
+use fexdem::io::atomic::{prepare_output_dir, write_atomic};
+use fexdem::io::csv::{
+    format_f64, parse_packing, read_packing_csv, read_packing_csv_capped, CsvWriter, Field,
+};
+use fexdem::io::progress::Progress;
+use fexdem::io::IoError;
+use proptest::prelude::*;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+fn scratch_dir(name: &str) -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("io_files-{name}"));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch dir");
+    dir
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .expect("read dir")
+        .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+proptest! {
+    /// Full precision: the text of any f64 parses back to the same bits
+    /// (NaN to a NaN).
+    #[test]
+    fn f64_text_round_trips_exactly(bits in any::<u64>()) {
+        let x = f64::from_bits(bits);
+        let back: f64 = format_f64(x).parse().expect("parsable");
+        if x.is_nan() {
+            prop_assert!(back.is_nan());
+        } else {
+            prop_assert_eq!(back.to_bits(), x.to_bits());
+        }
+    }
+}
+
+#[test]
+fn f64_text_is_plain_for_moderate_and_scientific_for_extreme_values() {
+    assert_eq!(format_f64(0.25), "0.25");
+    assert_eq!(format_f64(-1e5), "-100000");
+    assert_eq!(format_f64(5e-7), "5e-7");
+    assert_eq!(format_f64(1e300), "1e300");
+    assert_eq!(format_f64(0.0), "0");
+}
+
+#[test]
+fn csv_writer_writes_header_and_rows_and_refuses_wrong_widths() {
+    let dir = scratch_dir("csv");
+    let path = dir.join("history.csv");
+    let mut csv = CsvWriter::create(&path, &["step", "time", "partner", "fn"]).expect("create");
+    csv.write_fields(&[
+        Field::Int(10),
+        Field::F64(5e-6),
+        Field::Str("wall:3"),
+        Field::F64(-0.1),
+    ])
+    .expect("mixed row");
+    csv.write_row(&[11.0, 5.5e-6, 2.0, 1.0 / 3.0])
+        .expect("number row");
+    let err = csv.write_row(&[1.0, 2.0]).expect_err("too short");
+    assert!(err.to_string().contains("4 columns"), "{err}");
+    drop(csv);
+    let text = std::fs::read_to_string(&path).expect("read");
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines[0], "step,time,partner,fn");
+    assert_eq!(lines[1], "10,5e-6,wall:3,-0.1");
+    let third: f64 = lines[2]
+        .split(',')
+        .nth(3)
+        .expect("4 fields")
+        .parse()
+        .expect("f64");
+    assert_eq!(third, 1.0 / 3.0, "full precision");
+    assert_eq!(lines.len(), 3, "the refused row was not written");
+}
+
+#[test]
+fn packing_csv_spheres_and_ellipsoids() {
+    let dir = scratch_dir("packing");
+    let spheres = dir.join("spheres.csv");
+    std::fs::write(
+        &spheres,
+        "# settled packing\n\nx,y,z,r\n0,0,0.001,0.001\n# comment\n0.002, 0, 0.001 ,1.5e-3\n",
+    )
+    .expect("write");
+    let rows = read_packing_csv(&spheres).expect("spheres");
+    assert_eq!(rows.len(), 2);
+    assert!(rows.iter().all(|r| r.is_sphere()));
+    assert_eq!(rows[1].position.x, 0.002);
+    assert_eq!(rows[1].semi_axes, nalgebra::Vector3::repeat(1.5e-3));
+
+    // A non-unit quaternion (2, 0, 0, 2) is the 90° turn about x.
+    let text = "x,y,z,r,a,b,c,qw,qx,qy,qz\n\
+                0,0,0,0,1e-3,8e-4,6e-4,2,2,0,0\n\
+                0,0,0,1e-3,1e-3,1e-3,1e-3,1,0,0,0\n";
+    let rows = parse_packing(Path::new("e.csv"), text).expect("ellipsoids");
+    assert!(!rows[0].is_sphere() && rows[1].is_sphere());
+    let q = rows[0].orientation;
+    assert!((q.norm() - 1.0).abs() < 1e-15);
+    // Body y axis turned 90° about x lies along global z.
+    let y_body = q * nalgebra::Vector3::y();
+    assert!((y_body - nalgebra::Vector3::z()).norm() < 1e-15);
+}
+
+/// The error must name the file and line and say what was expected.
+fn assert_packing_error(text: &str, line: usize, expected: &str) {
+    let err = parse_packing(Path::new("pack.csv"), text).expect_err("invalid packing");
+    let message = err.to_string();
+    assert!(
+        matches!(err, IoError::Parse { line: l, .. } if l == line),
+        "line of {message:?}, expected {line}"
+    );
+    assert!(
+        message.starts_with(&format!("pack.csv:{line}:")),
+        "{message}"
+    );
+    assert!(
+        message.contains(expected),
+        "{message:?} should mention {expected:?}"
+    );
+}
+
+#[test]
+fn packing_csv_errors_name_file_line_and_expectation() {
+    assert_packing_error("", 1, "header");
+    assert_packing_error("x,y,r\n", 1, "expected \"x,y,z,r\"");
+    assert_packing_error("x,y,z,r\n1,2,3\n", 2, "3 columns; expected 4");
+    assert_packing_error("x,y,z,r\n1,2,3,4,5\n", 2, "5 columns; expected 4");
+    assert_packing_error("# c\nx,y,z,r\n1,2,3,0.1\n1,two,3,0.1\n", 4, "column y");
+    assert_packing_error("x,y,z,r\n1,2,3,-0.1\n", 2, "r >= 0");
+    assert_packing_error("x,y,z,r\n1,2,3,nan\n", 2, "finite");
+    assert_packing_error(
+        "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,0,1,1,-1,1,0,0,0\n",
+        2,
+        "expected all > 0",
+    );
+    assert_packing_error(
+        "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,0,1,1,1,0,0,0,0\n",
+        2,
+        "quaternion",
+    );
+    assert_packing_error(
+        "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,1,2,2,2,1,0,0,0\n",
+        2,
+        "a = b = c = r",
+    );
+}
+
+#[test]
+fn packing_csv_size_cap_and_missing_file() {
+    let dir = scratch_dir("cap");
+    let path = dir.join("big.csv");
+    std::fs::write(&path, "x,y,z,r\n0,0,0,1\n").expect("write");
+    let err = read_packing_csv_capped(&path, 8).expect_err("over the cap");
+    assert!(matches!(err, IoError::TooLarge { cap: 8, .. }), "{err}");
+    let missing = dir.join("missing.csv");
+    let err = read_packing_csv(&missing).expect_err("missing");
+    assert!(err.to_string().contains("missing.csv"), "{err}");
+}
+
+#[test]
+fn atomic_file_replaces_whole_or_not_at_all() {
+    let dir = scratch_dir("atomic");
+    let path = dir.join("state.json");
+    write_atomic(&path, |w| w.write_all(b"old")).expect("first write");
+    let failed = write_atomic(&path, |w| {
+        w.write_all(b"half-")?;
+        Err(std::io::Error::other("simulated crash"))
+    });
+    assert!(failed.is_err());
+    assert_eq!(
+        std::fs::read(&path).expect("read"),
+        b"old",
+        "old content kept"
+    );
+    write_atomic(&path, |w| w.write_all(b"new")).expect("second write");
+    assert_eq!(std::fs::read(&path).expect("read"), b"new");
+    assert_eq!(entries(&dir), vec!["state.json"], "no temporary file left");
+}
+
+#[test]
+fn output_dir_appears_only_when_finished_and_replaces_the_old_run() {
+    let root = scratch_dir("outdir");
+    let target = root.join("runs").join("triaxial");
+    let first = prepare_output_dir(&target).expect("prepare");
+    assert!(!target.exists(), "DIR must not exist before finish");
+    assert!(first.path().is_dir());
+    std::fs::write(first.path().join("stress.json"), "{}").expect("write");
+    first.finish().expect("finish");
+    assert_eq!(entries(&target), vec!["stress.json"]);
+
+    // A second run that is interrupted leaves the first result intact and a
+    // clearly partial directory.
+    let interrupted = prepare_output_dir(&target).expect("prepare again");
+    std::fs::write(interrupted.path().join("history.csv"), "step\n").expect("write");
+    let partial = interrupted.path().to_path_buf();
+    drop(interrupted);
+    assert_eq!(entries(&target), vec!["stress.json"]);
+    assert!(partial.to_string_lossy().contains(".partial-"));
+
+    // A finished run replaces the old one completely.
+    let third = prepare_output_dir(&target).expect("prepare third");
+    std::fs::write(third.path().join("history.csv"), "step\n").expect("write");
+    third.finish().expect("finish third");
+    assert_eq!(entries(&target), vec!["history.csv"]);
+    let names = entries(&root.join("runs"));
+    assert!(
+        names.iter().all(|n| !n.contains(".old-")),
+        "old run removed: {names:?}"
+    );
+}
+
+#[test]
+fn output_dir_under_a_file_is_refused_at_start_up() {
+    let root = scratch_dir("unwritable");
+    let file = root.join("not_a_dir");
+    std::fs::write(&file, "x").expect("write");
+    let err = prepare_output_dir(&file.join("out")).expect_err("parent is a file");
+    assert!(err.to_string().contains("not_a_dir"), "{err}");
+    let err = prepare_output_dir(&file).expect_err("target is a file");
+    assert!(err.to_string().contains("is a file"), "{err}");
+}
+
+#[test]
+fn quiet_progress_is_hidden_and_counts() {
+    let bar = Progress::new(100, "deposit", true);
+    assert!(bar.is_hidden());
+    bar.inc(30);
+    bar.inc(12);
+    assert_eq!(bar.position(), 42);
+    bar.warn("dt is 0.9 of the stability limit");
+    bar.finish();
+}
