@@ -624,3 +624,184 @@ fn inconsistent_lengths_are_refused_with_the_field_name() {
     assert!(err.to_string().contains("expected 20"), "{err}");
     assert_eq!(CellType::Hex20.gmsh_to_vtk(&[0, 1, 2]), None);
 }
+
+/// A run directory laid out as DESIGN.md specifies (`DIR/vtk/*.pvd` with
+/// particles, contacts and walls; `DIR/mesh.pvd` with `mesh_NNNN.vtu`;
+/// Gauss points), filled with a synthetic lattice of ellipsoids whose
+/// contact forces grow with depth like a gravity bed. Every series loads in
+/// VTK with all its steps. The same directory is what
+/// `docs/paraview/show_run.py` was run on for the documentation image.
+#[test]
+fn run_directory_series_all_load_in_vtk() {
+    let dir = scratch_dir("run");
+    let vtk = dir.join("vtk");
+    std::fs::create_dir_all(&vtk).expect("mkdir vtk");
+    let (n, spacing) = (5usize, 2.2e-3);
+    let side = n as f64 * spacing;
+    let index = |i: usize, j: usize, k: usize| (k * n + j) * n + i;
+    let mut position = Vec::new();
+    let mut rotation = Vec::new();
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let c = (i + 3 * j + 7 * k) as f64;
+                position.push(
+                    Vector3::new(i as f64, j as f64, k as f64) * spacing
+                        + Vector3::repeat(0.5 * spacing),
+                );
+                rotation.push(
+                    Rotation3::from_scaled_axis(Vector3::new(0.7 * c.sin(), 0.5 * c.cos(), 0.3))
+                        .into_inner(),
+                );
+            }
+        }
+    }
+    let count = position.len();
+    let semi_axes = vec![Vector3::new(1.0, 0.8, 0.6) * 1.3e-3; count];
+    // Weight of the grains above: |f| ∝ depth below the top layer.
+    let depth = |p: &Vector3<f64>| (side - p.z) / side;
+    let (mut a, mut b, mut fnorm, mut fvec) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut coordination = vec![0i32; count];
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let p = index(i, j, k);
+                let neighbours = [(i + 1, j, k), (i, j + 1, k), (i, j, k + 1)];
+                for (ni, nj, nk) in neighbours {
+                    if ni < n && nj < n && nk < n {
+                        let q = index(ni, nj, nk);
+                        let f = 0.02 * depth(&position[p]) * if nk > k { 2.0 } else { 0.5 };
+                        a.push(position[p]);
+                        b.push(position[q]);
+                        fnorm.push(f);
+                        fvec.push((position[p] - position[q]).normalize() * f);
+                        coordination[p] += 1;
+                        coordination[q] += 1;
+                    }
+                }
+            }
+        }
+    }
+    let radius = vec![0.0; count];
+    let force: Vec<Vector3<f64>> = position
+        .iter()
+        .map(|p| Vector3::z() * 0.01 * depth(p))
+        .collect();
+    let velocity = vec![Vector3::zeros(); count];
+    let id: Vec<i64> = (0..count as i64).collect();
+    let l = side;
+    let quad = |o: Vector3<f64>, u: Vector3<f64>, v: Vector3<f64>| [o, o + u, o + u + v, o + v];
+    let walls = [
+        quad(Vector3::zeros(), Vector3::x() * l, Vector3::y() * l),
+        quad(Vector3::zeros(), Vector3::y() * l, Vector3::z() * l),
+        quad(Vector3::zeros(), Vector3::z() * l, Vector3::x() * l),
+    ];
+    let wall_force = vec![
+        Vector3::new(0.0, 0.0, -1.0),
+        -Vector3::x() * 0.3,
+        -Vector3::y() * 0.3,
+    ];
+    let mut series: Vec<(&str, Pvd)> = ["particles", "contacts", "walls"]
+        .iter()
+        .map(|s| (*s, Pvd::new(&vtk.join(format!("{s}.pvd")))))
+        .collect();
+    for step in 0..2usize {
+        let t = step as f64 * 5e-4;
+        let frame = ParticleFrame {
+            position: &position,
+            radius: &radius,
+            semi_axes: &semi_axes,
+            rotation: &rotation,
+            velocity: &velocity,
+            angular_velocity: &velocity,
+            force: &force,
+            coordination: &coordination,
+            id: &id,
+        };
+        let name = |s: &str| format!("{s}_{step:05}.{}", "vtp");
+        write_particles_vtp(&vtk.join(name("particles")), &frame).expect("particles");
+        write_contacts_vtp(&vtk.join(name("contacts")), &a, &b, &fnorm, &fvec).expect("contacts");
+        write_walls_vtp(&vtk.join(name("walls")), &walls, &wall_force, &[0, 1, 2]).expect("walls");
+        for (s, pvd) in &mut series {
+            pvd.add(t, &name(s)).expect("pvd");
+        }
+    }
+    // A 2×2×6 hex8 column, 0.1 m wide and 0.3 m high, with p(z) = -ρ g (H - z).
+    let (nx, nz, h) = (2usize, 6usize, 0.05);
+    let node = |i: usize, j: usize, k: usize| (k * (nx + 1) + j) * (nx + 1) + i;
+    let mut nodes = Vec::new();
+    for k in 0..=nz {
+        for j in 0..=nx {
+            for i in 0..=nx {
+                nodes.push(Vector3::new(i as f64, j as f64, k as f64) * h);
+            }
+        }
+    }
+    let mut cells = Vec::new();
+    let mut pressure = Vec::new();
+    for k in 0..nz {
+        for j in 0..nx {
+            for i in 0..nx {
+                let nodes8 = [
+                    node(i, j, k),
+                    node(i + 1, j, k),
+                    node(i + 1, j + 1, k),
+                    node(i, j + 1, k),
+                    node(i, j, k + 1),
+                    node(i + 1, j, k + 1),
+                    node(i + 1, j + 1, k + 1),
+                    node(i, j + 1, k + 1),
+                ];
+                cells.push(MeshCell {
+                    kind: CellType::Hex8,
+                    nodes: nodes8.to_vec(),
+                });
+                pressure.push(-2000.0 * 9.81 * (nz as f64 - k as f64 - 0.5) * h);
+            }
+        }
+    }
+    let displacement: Vec<Vector3<f64>> =
+        nodes.iter().map(|x| Vector3::z() * -1e-4 * x.z).collect();
+    let stress: Vec<Matrix3<f64>> = pressure.iter().map(|&p| Matrix3::identity() * p).collect();
+    let mut mesh_pvd = Pvd::new(&dir.join("mesh.pvd"));
+    for step in 0..2usize {
+        let file = format!("mesh_{step:04}.vtu");
+        let scale = (step + 1) as f64 / 2.0;
+        let p: Vec<f64> = pressure.iter().map(|v| v * scale).collect();
+        let point_data = [DataArray::vectors("displacement", &displacement)];
+        let cell_data = [
+            DataArray::tensors("stress", &stress),
+            DataArray::scalars("p", &p),
+        ];
+        write_mesh_vtu(&dir.join(&file), &nodes, &cells, &point_data, &cell_data).expect("mesh");
+        mesh_pvd.add(step as f64, &file).expect("mesh pvd");
+    }
+    let pvds: Vec<PathBuf> = [
+        "vtk/particles.pvd",
+        "vtk/contacts.pvd",
+        "vtk/walls.pvd",
+        "mesh.pvd",
+    ]
+    .iter()
+    .map(|f| dir.join(f))
+    .collect();
+    let refs: Vec<&Path> = pvds.iter().map(PathBuf::as_path).collect();
+    let dump = vtk_read(&refs);
+    let expected_points = [count, 2 * a.len(), 12, nodes.len()];
+    for (path, points) in pvds.iter().zip(expected_points) {
+        let steps = entry(&dump, path)["steps"].as_array().expect("steps");
+        assert_eq!(steps.len(), 2, "{}", path.display());
+        for s in steps {
+            assert_eq!(
+                s["data"]["points"].as_u64(),
+                Some(points as u64),
+                "{}",
+                path.display()
+            );
+        }
+    }
+    assert_eq!(
+        entry(&dump, &pvds[1])["steps"][0]["data"]["lines"].as_u64(),
+        Some((3 * n * n * (n - 1)) as u64)
+    );
+}
