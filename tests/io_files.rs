@@ -4,6 +4,7 @@ use fexdem::io::atomic::{prepare_output_dir, write_atomic};
 use fexdem::io::csv::{
     format_f64, parse_packing, read_packing_csv, read_packing_csv_capped, CsvWriter, Field,
 };
+use fexdem::io::json::{read_json, write_json, MAX_JSON_BYTES};
 use fexdem::io::progress::Progress;
 use fexdem::io::IoError;
 use proptest::prelude::*;
@@ -237,4 +238,34 @@ fn quiet_progress_is_hidden_and_counts() {
     assert_eq!(bar.position(), 42);
     bar.warn("dt is 0.9 of the stability limit");
     bar.finish();
+}
+
+#[test]
+fn json_round_trips_and_truncation_is_reported_with_its_line() {
+    let dir = scratch_dir("json");
+    let path = dir.join("stress.json");
+    let value = serde_json::json!({
+        "time": 5e-7,
+        "stress": {"bagi": {"tensor": [[-1e5, 0.0, 0.0], [0.0, -1e5, 0.0], [0.0, 0.0, -2e5]], "rai": null}},
+        "walls": [{"id": 0, "force": [0.0, 0.0, 12.5]}]
+    });
+    write_json(&path, &value).expect("write json");
+    let back: serde_json::Value = read_json(&path, MAX_JSON_BYTES).expect("read json");
+    assert_eq!(back, value);
+    assert_eq!(entries(&dir), vec!["stress.json"], "no temporary file left");
+
+    // Cut the file in the middle of line 4: the error names file and line,
+    // and says what went wrong.
+    let text = std::fs::read_to_string(&path).expect("read");
+    let cut: String = text.lines().take(4).collect::<Vec<_>>().join("\n");
+    std::fs::write(&path, &cut).expect("truncate");
+    let err = read_json::<serde_json::Value>(&path, MAX_JSON_BYTES).expect_err("truncated");
+    let message = err.to_string();
+    assert!(matches!(err, IoError::Parse { line: 4, .. }), "{message}");
+    assert!(
+        message.contains("stress.json:4:") && message.contains("EOF"),
+        "{message}"
+    );
+    let err = read_json::<serde_json::Value>(&path, 10).expect_err("cap");
+    assert!(matches!(err, IoError::TooLarge { .. }), "{err}");
 }

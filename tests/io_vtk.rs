@@ -10,7 +10,7 @@
 //! 1e-15 (≈ 4.5 ulp), far below any format error.
 
 use fexdem::io::vtk::{
-    orientation_tensor, write_contacts_vtp, write_mesh_vtu, write_particles_vtp,
+    gauss_average, orientation_tensor, write_contacts_vtp, write_mesh_vtu, write_particles_vtp,
     write_point_cloud_vtp, write_walls_vtp, CellType, DataArray, MeshCell, ParticleFrame, Pvd,
 };
 use fexdem::io::IoError;
@@ -226,7 +226,10 @@ fn particles_vtp_is_read_by_vtk_and_tensor_glyphs_are_the_ellipsoids() {
     );
     assert_arrays(d, "cell_data", &[]);
     let pd = &d["point_data"];
+    // VTK's names of the types the header declares (Float64, Int32, Int64).
+    assert_eq!(pd["radius"]["type"], "double");
     assert_eq!(pd["coordination"]["type"], "int");
+    assert_eq!(pd["id"]["type"], "long long");
     assert_close(&coords(&d["coordinates"]), &flat(&p.position));
     assert_close(&numbers(&pd["radius"]["values"]), &p.radius);
     assert_close(&numbers(&pd["force"]["values"]), &flat(&p.force));
@@ -552,17 +555,26 @@ fn gauss_point_cloud_vtp() {
     let stress = vec![Matrix3::from_diagonal(&Vector3::new(-1e5, -1e5, -2e5)); 8];
     let p = vec![-4e5 / 3.0; 8];
     let rai = vec![0.01; 8];
+    let converged: Vec<u8> = (0..8).map(|k| u8::from(k != 3)).collect();
     let fields = [
         DataArray::tensors("stress", &stress),
         DataArray::scalars("p", &p),
         DataArray::scalars("rai", &rai),
+        DataArray::scalars_u8("converged", &converged),
     ];
     write_point_cloud_vtp(&path, &points, &fields).expect("write gauss points");
     let dump = vtk_read(&[&path]);
     let d = entry(&dump, &path);
     assert_eq!(d["points"], 8);
     assert_eq!(d["verts"], 8);
-    assert_arrays(d, "point_data", &[("stress", 9), ("p", 1), ("rai", 1)]);
+    assert_arrays(
+        d,
+        "point_data",
+        &[("stress", 9), ("p", 1), ("rai", 1), ("converged", 1)],
+    );
+    assert_eq!(d["point_data"]["converged"]["type"], "unsigned char");
+    let flags: Vec<f64> = converged.iter().map(|&c| f64::from(c)).collect();
+    assert_close(&numbers(&d["point_data"]["converged"]["values"]), &flags);
     assert_close(&numbers(&d["point_data"]["p"]["values"]), &p);
     assert_eq!(coords(&d["coordinates"]), flat(&points));
 }
@@ -804,4 +816,38 @@ fn run_directory_series_all_load_in_vtk() {
         entry(&dump, &pvds[1])["steps"][0]["data"]["lines"].as_u64(),
         Some((3 * n * n * (n - 1)) as u64)
     );
+}
+
+/// 2×2×2 Gauss quadrature integrates trilinear fields exactly, so the
+/// volume average of a field linear in x over a (affinely mapped) hex equals
+/// the field at the centroid.
+#[test]
+fn gauss_average_of_a_linear_field_is_its_centroid_value() {
+    let g = 1.0 / 3f64.sqrt();
+    // Hex [0,2]×[0,1]×[0,3]: detJ = (2·1·3)/8 per unit-weight Gauss point.
+    let (lx, ly, lz) = (2.0, 1.0, 3.0);
+    let mut points = Vec::new();
+    for k in 0..8 {
+        let xi = |bit: usize| if k & bit == 0 { -g } else { g };
+        points.push(Vector3::new(
+            0.5 * lx * (1.0 + xi(1)),
+            0.5 * ly * (1.0 + xi(2)),
+            0.5 * lz * (1.0 + xi(4)),
+        ));
+    }
+    let volumes = vec![lx * ly * lz / 8.0; 8];
+    let field = |x: &Vector3<f64>| 3.0 - 2.0 * x.x + 0.5 * x.y + 7.0 * x.z;
+    let p: Vec<f64> = points.iter().map(field).collect();
+    let centroid = Vector3::new(0.5 * lx, 0.5 * ly, 0.5 * lz);
+    let mean = gauss_average(&p, &volumes).expect("average");
+    assert!(
+        (mean - field(&centroid)).abs() < 1e-13,
+        "{mean} vs {}",
+        field(&centroid)
+    );
+    let sigma: Vec<Matrix3<f64>> = p.iter().map(|&v| Matrix3::identity() * v).collect();
+    let mean_sigma = gauss_average(&sigma, &volumes).expect("tensor average");
+    assert!((mean_sigma - Matrix3::identity() * field(&centroid)).norm() < 1e-12);
+    assert_eq!(gauss_average::<f64>(&[], &[]), None);
+    assert_eq!(gauss_average(&[1.0], &[0.0]), None);
 }

@@ -146,3 +146,25 @@ pub fn write_mesh_vtu(
     };
     write_vtu(path, &grid)
 }
+
+/// Volume average over one element of a Gauss-point field, for the cell
+/// data of a `.vtu`: `ā = Σ_g V_g a_g / Σ_g V_g`, with `V_g = w_g det J_g` the
+/// volume the Gauss point g represents (quadrature weight × Jacobian
+/// determinant, m³). This is the quadrature of `(1/V_e) ∫_e a dV`. Works for
+/// scalars (`f64`) and tensors (`Matrix3<f64>`). `None` when there is no
+/// Gauss point, the lengths differ, or the total volume is not positive.
+pub fn gauss_average<T>(values: &[T], volumes: &[f64]) -> Option<T>
+where
+    T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T>,
+{
+    let total: f64 = volumes.iter().sum();
+    if values.len() != volumes.len() || total <= 0.0 {
+        return None;
+    }
+    values
+        .iter()
+        .zip(volumes)
+        .map(|(&a, &v)| a * v)
+        .reduce(|x, y| x + y)
+        .map(|sum| sum * (1.0 / total))
+}

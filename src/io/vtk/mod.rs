@@ -19,6 +19,8 @@ pub use dem::{
     orientation_tensor, write_contacts_vtp, write_particles_vtp, write_point_cloud_vtp,
     write_walls_vtp, ParticleFrame,
 };
-pub use mesh::{write_mesh_vtu, CellType, MeshCell, HEX20_GMSH_TO_VTK, TET10_GMSH_TO_VTK};
+pub use mesh::{
+    gauss_average, write_mesh_vtu, CellType, MeshCell, HEX20_GMSH_TO_VTK, TET10_GMSH_TO_VTK,
+};
 pub use pvd::Pvd;
 pub use xml::{write_vtp, write_vtu, CellArray, DataArray, PolyData, UnstructuredGrid, Values};
