@@ -1,6 +1,6 @@
 //! Atomic output: files and directories that appear complete or not at all.
 //!
-//! * A single file is written to `NAME.tmp-<pid>` in the same directory and
+//! * A single file is written to `NAME.tmp-<pid>-<n>` in the same directory and
 //!   renamed to `NAME` once fully written and flushed ([`write_atomic`]).
 //!   `rename(2)` within one file system is atomic, so a reader (ParaView
 //!   polling a `.pvd`, a user's script) sees either the old or the new file.
@@ -16,12 +16,20 @@ use super::error::{IoError, Result};
 use std::fs::{self, File};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The temporary sibling name used while `path` is being written:
-/// `NAME.tmp-<pid>` (keeping `NAME`'s extension last when `keep_extension`,
-/// e.g. `plot.tmp-42.png`, for writers that infer the format from it).
+/// `NAME.tmp-<pid>-<n>` (keeping `NAME`'s extension last when
+/// `keep_extension`, e.g. `plot.tmp-42-0.png`, for writers that infer the
+/// format from it). `n` counts the temporary files of this process, so
+/// threads writing at the same time never share one.
 pub fn temporary_path(path: &Path, keep_extension: bool) -> PathBuf {
-    let pid = std::process::id();
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let pid = format!(
+        "{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    );
     let stem = path
         .file_stem()
         .map(|s| s.to_string_lossy().into_owned())
