@@ -269,3 +269,15 @@ fn json_round_trips_and_truncation_is_reported_with_its_line() {
     let err = read_json::<serde_json::Value>(&path, 10).expect_err("cap");
     assert!(matches!(err, IoError::TooLarge { .. }), "{err}");
 }
+
+#[test]
+fn input_errors_map_to_exit_code_2_and_output_errors_to_1() {
+    use fexdem::error::FexdemError;
+    let parse = parse_packing(Path::new("p.csv"), "x,y,z,r\n1,2\n").expect_err("bad row");
+    assert_eq!(FexdemError::from(parse).exit_code(), 2);
+    let missing = read_packing_csv(Path::new("/nonexistent/p.csv")).expect_err("missing");
+    assert_eq!(FexdemError::from(missing).exit_code(), 2);
+    let unwritable = write_atomic(Path::new("/nonexistent/dir/out.json"), |_| Ok(()))
+        .expect_err("no such directory");
+    assert_eq!(FexdemError::from(unwritable).exit_code(), 1);
+}

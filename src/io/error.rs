@@ -72,3 +72,25 @@ impl IoError {
 
 /// Result alias of the io layer.
 pub type Result<T> = std::result::Result<T, IoError>;
+
+impl IoError {
+    /// True when the user's input is at fault (a malformed, oversized or
+    /// unreadable input file): exit code 2. Output failures are not.
+    pub fn is_bad_input(&self) -> bool {
+        match self {
+            Self::Parse { .. } | Self::TooLarge { .. } => true,
+            Self::Os { action, .. } => action.starts_with("cannot read"),
+            Self::Invalid { .. } => false,
+        }
+    }
+}
+
+impl From<IoError> for crate::error::FexdemError {
+    fn from(e: IoError) -> Self {
+        if e.is_bad_input() {
+            Self::BadInput(e.to_string())
+        } else {
+            Self::Other(e.to_string())
+        }
+    }
+}
