@@ -12,6 +12,7 @@
 use fexdem::io::vtk::{
     gauss_average, orientation_tensor, write_contacts_vtp, write_mesh_vtu, write_particles_vtp,
     write_point_cloud_vtp, write_walls_vtp, CellType, DataArray, MeshCell, ParticleFrame, Pvd,
+    Series,
 };
 use fexdem::io::IoError;
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -592,6 +593,22 @@ fn pvd_series_of_three_steps_loads_with_times() {
         pvd.add(t, &file).expect("add step");
     }
     assert_eq!(pvd.steps().len(), 3);
+    // The same series through `Series`, whose files sit next to the .pvd.
+    let mut series = Series::new(&dir.join("vtk"), "particles", "vtp", 5);
+    for (step, &t) in times.iter().enumerate() {
+        series
+            .add(step, t, |path| write_particles_vtp(path, &p.frame()))
+            .expect("series step");
+    }
+    assert_eq!(series.file_name(12), "particles_00012.vtp");
+    let series_pvd = dir.join("vtk/particles.pvd");
+    let series_dump = vtk_read(&[&series_pvd]);
+    let series_steps = entry(&series_dump, &series_pvd)["steps"]
+        .as_array()
+        .expect("steps");
+    assert_eq!(series_steps.len(), 3);
+    assert_eq!(series_steps[2]["file"], "particles_00002.vtp");
+    assert_eq!(series_steps[2]["data"]["points"], 3);
     let pvd_path = dir.join("particles.pvd");
     let dump = vtk_read(&[&pvd_path]);
     let steps = entry(&dump, &pvd_path)["steps"].as_array().expect("steps");

@@ -13,6 +13,7 @@
 mod dem;
 mod mesh;
 mod pvd;
+mod series;
 mod xml;
 
 pub use dem::{
@@ -23,4 +24,5 @@ pub use mesh::{
     gauss_average, write_mesh_vtu, CellType, MeshCell, HEX20_GMSH_TO_VTK, TET10_GMSH_TO_VTK,
 };
 pub use pvd::Pvd;
+pub use series::Series;
 pub use xml::{write_vtp, write_vtu, CellArray, DataArray, PolyData, UnstructuredGrid, Values};
