@@ -156,3 +156,69 @@ fn empty_and_degenerate_plots_are_drawn_without_error() {
         assert_eq!(png_size(&bytes), PLOT_SIZE, "{name}");
     }
 }
+
+/// A `history.csv` of a drained triaxial path σ = diag(σ1, σ3, σ3) with
+/// σ3 = −100 kPa and σ1 = σ3 − 1 kPa·k; Bagi also carries a skew part
+/// (σ_xy = −σ_yx = 50 Pa), which must not change q.
+fn write_triaxial_history(path: &Path) {
+    let mut header = vec!["step".to_owned(), "time".to_owned()];
+    for key in ["weber", "bagi"] {
+        for c in [
+            "xx", "yy", "zz", "xy", "yz", "zx", "yx", "zy", "xz", "rai", "aa",
+        ] {
+            header.push(format!("{key}_{c}"));
+        }
+    }
+    header.push("kinetic_energy".into());
+    let mut text = header.join(",") + "\n";
+    for k in 0..20 {
+        let (s1, s3) = (-1e5 - 1e3 * k as f64, -1e5);
+        let mut row = vec![k.to_string(), format!("{}", k as f64 * 1e-3)];
+        for (skew, rai) in [
+            (0.0, "null".to_owned()),
+            (50.0, format!("{}", 1e-3 / (k + 1) as f64)),
+        ] {
+            let comps = [s1, s3, s3, skew, 0.0, 0.0, -skew, 0.0, 0.0];
+            row.extend(comps.iter().map(|c| format!("{c}")));
+            row.push(rai);
+            row.push("0".into());
+        }
+        row.push("1e-9".into());
+        text += &(row.join(",") + "\n");
+    }
+    std::fs::write(path, text).expect("write history");
+}
+
+#[test]
+fn rve_history_plots_follow_the_triaxial_stress_path() {
+    use fexdem::io::csv::read_table;
+    use fexdem::io::rve_plots::{formula_histories, plot_rve_history};
+    let dir = scratch_dir("history");
+    let history = dir.join("history.csv");
+    write_triaxial_history(&history);
+    let table = read_table(&history).expect("table");
+    let curves = formula_histories(&history, &table).expect("histories");
+    let keys: Vec<&str> = curves.iter().map(|h| h.key.as_str()).collect();
+    assert_eq!(keys, vec!["weber", "bagi"]);
+    for h in &curves {
+        for (k, &(p, q)) in h.stress_path.iter().enumerate() {
+            let (s1, s3) = (-1e5 - 1e3 * k as f64, -1e5);
+            // p = (σ1 + 2σ3)/3, q = |σ1 − σ3| for a triaxial state.
+            assert!(
+                (p - (s1 + 2.0 * s3) / 3.0).abs() < 1e-9,
+                "{} p at {k}",
+                h.key
+            );
+            assert!((q - (s1 - s3).abs()).abs() < 1e-9, "{} q at {k}", h.key);
+        }
+    }
+    assert!(
+        curves[0].rai.iter().all(|(_, r)| r.is_nan()),
+        "null RAI reads as NaN"
+    );
+    let written = plot_rve_history(&history, &dir.join("plots")).expect("plots");
+    assert_eq!(written.len(), 3);
+    for path in &written {
+        assert_eq!(png_size(&std::fs::read(path).expect("png")), PLOT_SIZE);
+    }
+}

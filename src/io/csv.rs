@@ -280,3 +280,72 @@ fn packing_row(v: &[f64]) -> std::result::Result<PackingRow, String> {
         orientation: UnitQuaternion::from_quaternion(q),
     })
 }
+
+/// Largest table [`read_table`] accepts (1 GiB).
+pub const MAX_TABLE_BYTES: u64 = 1 << 30;
+
+/// A numeric CSV table (e.g. `history.csv`): column names from the header,
+/// one `f64` per field; fields that are not numbers (`wall:3`, `null`,
+/// empty) read as NaN.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Table {
+    /// Header names, in order.
+    pub columns: Vec<String>,
+    /// Rows, each with one value per column.
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// The values of column `name`, or `None` when there is no such column.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.columns.iter().position(|c| c == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+}
+
+/// Read a CSV table with a header line (`#` comment and blank lines
+/// skipped). Every row must have as many fields as the header.
+pub fn read_table(path: &Path) -> Result<Table> {
+    let size = std::fs::metadata(path)
+        .map_err(|e| IoError::os("cannot read", path, e))?
+        .len();
+    if size > MAX_TABLE_BYTES {
+        return Err(IoError::TooLarge {
+            path: path.to_path_buf(),
+            size,
+            cap: MAX_TABLE_BYTES,
+        });
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| IoError::os("cannot read", path, e))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let (_, header) = lines.next().ok_or_else(|| IoError::Parse {
+        path: path.to_path_buf(),
+        line: 1,
+        message: "empty file; expected a header line".into(),
+    })?;
+    let columns: Vec<String> = header.split(',').map(|c| c.trim().to_owned()).collect();
+    let mut rows = Vec::new();
+    for (line, text) in lines {
+        let row: Vec<f64> = text
+            .split(',')
+            .map(|f| f.trim().parse().unwrap_or(f64::NAN))
+            .collect();
+        if row.len() != columns.len() {
+            return Err(IoError::Parse {
+                path: path.to_path_buf(),
+                line,
+                message: format!(
+                    "{} fields; expected {} as in the header",
+                    row.len(),
+                    columns.len()
+                ),
+            });
+        }
+        rows.push(row);
+    }
+    Ok(Table { columns, rows })
+}

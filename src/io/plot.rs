@@ -263,31 +263,33 @@ where
 enum TickFormat {
     /// Plain decimals with this many digits after the point.
     Fixed(usize),
-    /// Scientific, 2 decimals.
-    Scientific,
+    /// Scientific with this many decimals in the mantissa.
+    Scientific(usize),
     /// Each value on its own (log axes span decades).
     PerValue,
 }
 
 impl TickFormat {
     /// Plain decimals when the axis magnitude is moderate (1e-2 ≤ max|v| <
-    /// 1e5), enough of them to resolve a tenth of the span; else scientific.
+    /// 1e5), else scientific; in both cases enough digits to resolve a tenth
+    /// of the span, so neighbouring ticks never print the same text.
     fn for_range(lo: f64, hi: f64) -> Self {
         let magnitude = lo.abs().max(hi.abs());
         let span = (hi - lo).abs().max(f64::MIN_POSITIVE);
+        let resolution = (span / 10.0).log10().floor();
         if (1e-2..1e5).contains(&magnitude) {
-            let digits = (1.0 - (span / 10.0).log10().floor()).clamp(0.0, 6.0);
-            Self::Fixed(digits as usize)
+            Self::Fixed((-resolution).clamp(0.0, 6.0) as usize)
         } else {
-            Self::Scientific
+            let exponent = magnitude.max(f64::MIN_POSITIVE).log10().floor();
+            Self::Scientific((exponent - resolution).clamp(1.0, 8.0) as usize)
         }
     }
 
     fn format(self, v: f64) -> String {
         match self {
             Self::Fixed(digits) => trim_zeros(format!("{v:.digits$}")),
-            Self::Scientific if v == 0.0 => "0".to_owned(),
-            Self::Scientific => format!("{v:.2e}"),
+            Self::Scientific(_) if v == 0.0 => "0".to_owned(),
+            Self::Scientific(digits) => format!("{v:.digits$e}"),
             Self::PerValue => {
                 let a = v.abs();
                 if (1e-3..1e5).contains(&a) {
