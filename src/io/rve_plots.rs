@@ -95,37 +95,33 @@ pub fn plot_rve_history(history_csv: &Path, plots_dir: &Path) -> Result<Vec<Path
             .map(|h| (h.key.as_str(), pick(h)))
             .collect()
     };
-    let plots: [(&str, &str, &str, &str, Vec<(&str, &[(f64, f64)])>, bool); 3] = [
-        (
-            "stress_path.png",
-            "Stress path",
-            "p = tr σ / 3 (Pa)",
-            "q (Pa)",
-            curves(|h| &h.stress_path),
-            false,
-        ),
-        (
-            "mean_stress.png",
-            "Mean stress",
-            "time (s)",
-            "p (Pa)",
-            curves(|h| &h.mean_stress),
-            false,
-        ),
-        (
-            "rai.png",
-            "Relative asymmetry index (eq. 24)",
-            "time (s)",
-            "RAI",
-            curves(|h| &h.rai),
-            true,
-        ),
-    ];
     let mut written = Vec::new();
-    for (file, title, x_label, y_label, series, log_y) in &plots {
+    let mut plot = |file: &str, title: &str, x_label: &str, y_label: &str, series, log_y| {
         let path = plots_dir.join(file);
-        line_plot(&path, title, x_label, y_label, series, *log_y)?;
+        line_plot(&path, title, x_label, y_label, series, log_y)?;
         written.push(path);
-    }
+        Ok::<(), IoError>(())
+    };
+    let path_pq = curves(|h| &h.stress_path);
+    plot(
+        "stress_path.png",
+        "Stress path",
+        "p = tr σ / 3 (Pa)",
+        "q (Pa)",
+        &path_pq,
+        false,
+    )?;
+    let mean = curves(|h| &h.mean_stress);
+    plot(
+        "mean_stress.png",
+        "Mean stress",
+        "time (s)",
+        "p (Pa)",
+        &mean,
+        false,
+    )?;
+    let rai = curves(|h| &h.rai);
+    let title = "Relative asymmetry index (eq. 24)";
+    plot("rai.png", title, "time (s)", "RAI", &rai, true)?;
     Ok(written)
 }
