@@ -91,7 +91,9 @@ pub fn write_particles_vtp(path: &Path, frame: &ParticleFrame<'_>) -> Result<()>
 }
 
 /// Write `contacts_NNNNN.vtp`: contact k is the line from `points_a[k]` to
-/// `points_b[k]` (typically the two centroids, a force chain), with cell data
+/// `points_b[k]` (typically the two centroids, a force chain; across a
+/// periodic boundary pass `x_a + l^c`, the image of B, so the line is the
+/// branch vector and does not span the cell), with cell data
 /// `normal_force` (|f_n|, N) and `force` (vector, N). `normal_force` is also
 /// given as point data on both ends so ParaView's *Tube* filter can vary the
 /// tube radius with it.

@@ -25,7 +25,9 @@
 //! round the bottom face, then the top face, then the vertical edges.
 //! For tet10, Gmsh node 8 (0-based) sits on edge 2–3 and node 9 on edge 1–3;
 //! VTK has them the other way round (8 on 1–3, 9 on 2–3): a swap of the last
-//! two nodes ("nodes 9 and 10" in Gmsh's 1-based numbering).
+//! two nodes ("nodes 9 and 10" in Gmsh's 1-based numbering). meshio uses
+//! the same two permutations (`meshio/gmsh/common.py`,
+//! `_gmsh_to_meshio_order`; meshio's order is VTK's).
 
 use super::xml::{write_vtu, CellArray, DataArray, UnstructuredGrid};
 use crate::io::error::{IoError, Result};
