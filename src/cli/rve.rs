@@ -3,9 +3,11 @@
 use crate::config::load_rve_config;
 use crate::dem::system::DemSystem;
 use crate::error::Result;
+use crate::io::atomic::prepare_output_dir;
+use crate::io::csv::{CsvWriter, Field};
 use crate::io::run_output::{
-    contact_history_header, contact_history_rows, number, particles_csv, wall_columns, wall_values,
-    write_file, CsvWriter, OutputDir, SavedState,
+    particles_csv, wall_columns, wall_values, write_contact_rows, write_file, SavedState,
+    CONTACT_HISTORY_HEADER,
 };
 use clap::Args;
 use std::path::PathBuf;
@@ -27,7 +29,8 @@ pub struct RveArgs {
 
 pub fn run(args: &RveArgs) -> Result<()> {
     let mut spec = load_rve_config(&args.config)?;
-    let out = OutputDir::create(&args.out)?;
+    let out = prepare_output_dir(&args.out)?;
+    let file = |name: &str| out.path().join(name);
     if !args.quiet {
         eprintln!(
             "fexdem rve: {} particles, {} walls, scenario {}, dt = {:.3e} s (Rayleigh step of the smallest particle {:.3e} s)",
@@ -50,12 +53,18 @@ pub fn run(args: &RveArgs) -> Result<()> {
         .map(String::from),
     );
     header.extend(wall_columns(spec.system.walls.len()));
-    let mut history = CsvWriter::create(out.file("history.csv"), &header)?;
+    let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let mut history = CsvWriter::create(&file("history.csv"), &header)?;
     let mut contacts = if spec.contact_history {
         Some(CsvWriter::create(
-            out.file("contact_history.csv"),
-            &contact_history_header(),
+            &file("contact_history.csv"),
+            &CONTACT_HISTORY_HEADER,
         )?)
+    } else {
+        None
+    };
+    let mut vtk = if spec.vtk {
+        Some(crate::io::run_vtk::RunVtk::create(&file("vtk"))?)
     } else {
         None
     };
@@ -71,17 +80,14 @@ pub fn run(args: &RveArgs) -> Result<()> {
             report.void_ratio.unwrap_or(f64::NAN),
         ]);
         row.extend(wall_values(system));
-        let mut line = format!("{},{}", system.step, number(system.time));
-        for v in row {
-            line.push(',');
-            line.push_str(&number(v));
-        }
-        history.line(&line)?;
+        let mut fields = vec![Field::Int(system.step as i64), Field::F64(system.time)];
+        fields.extend(row.into_iter().map(Field::F64));
+        history.write_fields(&fields)?;
         if let Some(c) = contacts.as_mut() {
-            let rows = contact_history_rows(system);
-            if !rows.is_empty() {
-                c.line(rows.trim_end())?;
-            }
+            write_contact_rows(system, c)?;
+        }
+        if let Some(v) = vtk.as_mut() {
+            v.write_frame(system)?;
         }
         bar.set_position(system.step);
         Ok(())
@@ -92,17 +98,15 @@ pub fn run(args: &RveArgs) -> Result<()> {
         scenario.run(&mut spec.system, every, &mut observe)
     })??;
     bar.finish_and_clear();
-    history.flush()?;
-    if let Some(c) = contacts.as_mut() {
-        c.flush()?;
-    }
+    drop((history, contacts));
+    crate::io::rve_plots::plot_rve_history(&file("history.csv"), &file("plots"))?;
     let system = &spec.system;
-    write_file(&out.file("particles.csv"), &particles_csv(system))?;
+    write_file(&file("particles.csv"), &particles_csv(system))?;
     let input = system.stress_input(&spec.stress);
     let report = crate::stress::evaluate(&input);
-    write_file(&out.file("stress.json"), &to_json(&report)?)?;
+    write_file(&file("stress.json"), &to_json(&report)?)?;
     write_file(
-        &out.file("state.json"),
+        &file("state.json"),
         &to_json(&SavedState::of(system, input))?,
     )?;
     let dir = out.finish()?;

@@ -11,8 +11,9 @@ pub mod json;
 pub mod packing_csv;
 pub mod plot;
 pub mod progress;
-pub mod rve_plots;
 pub mod run_output;
+pub mod run_vtk;
+pub mod rve_plots;
 pub mod vtk;
 
 pub use error::{IoError, Result};

@@ -1,106 +1,20 @@
 //! The files of an `fexdem rve` run (DESIGN.md "Output files of rve"):
 //! `history.csv`, `particles.csv`, `contact_history.csv`, `state.json`.
 //!
-//! Everything is written into `DIR.partial` and renamed to `DIR` only when
+//! Everything is written into the `DIR.partial-<pid>` of
+//! [`crate::io::atomic::prepare_output_dir`] and renamed to `DIR` only when
 //! the run has finished, so an interrupted or failed run never leaves a
 //! directory that looks complete.
 
+use crate::dem::contact::PairResult;
 use crate::dem::system::DemSystem;
 use crate::error::{FexdemError, Result};
+use crate::io::csv::{push_f64, CsvWriter, Field};
 use crate::stress::input::StressInput;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-use std::fs::File;
-use std::io::{BufWriter, Write};
-use std::path::{Path, PathBuf};
-
-/// An output directory under construction.
-pub struct OutputDir {
-    pub final_path: PathBuf,
-    pub partial_path: PathBuf,
-}
-
-impl OutputDir {
-    /// Create `DIR.partial` (emptied if left over from an earlier run).
-    pub fn create(dir: &Path) -> Result<OutputDir> {
-        let name = dir.file_name().ok_or_else(|| {
-            FexdemError::BadInput(format!("--out {}: not a directory name", dir.display()))
-        })?;
-        let mut partial_name = name.to_os_string();
-        partial_name.push(".partial");
-        let partial_path = dir.with_file_name(partial_name);
-        if partial_path.exists() {
-            std::fs::remove_dir_all(&partial_path).map_err(|e| {
-                FexdemError::io(&partial_path, "cannot remove the old partial output", e)
-            })?;
-        }
-        std::fs::create_dir_all(&partial_path)
-            .map_err(|e| FexdemError::io(&partial_path, "cannot create the output directory", e))?;
-        Ok(OutputDir {
-            final_path: dir.to_path_buf(),
-            partial_path,
-        })
-    }
-
-    /// Path of a file inside the directory under construction.
-    pub fn file(&self, name: &str) -> PathBuf {
-        self.partial_path.join(name)
-    }
-
-    /// Replace `DIR` by the finished directory.
-    pub fn finish(self) -> Result<PathBuf> {
-        if self.final_path.exists() {
-            std::fs::remove_dir_all(&self.final_path).map_err(|e| {
-                FexdemError::io(&self.final_path, "cannot replace the old output", e)
-            })?;
-        }
-        std::fs::rename(&self.partial_path, &self.final_path).map_err(|e| {
-            FexdemError::io(
-                &self.final_path,
-                "cannot move the finished output in place",
-                e,
-            )
-        })?;
-        Ok(self.final_path)
-    }
-}
-
-/// A CSV file written row by row.
-pub struct CsvWriter {
-    path: PathBuf,
-    out: BufWriter<File>,
-}
-
-impl CsvWriter {
-    pub fn create(path: PathBuf, header: &[String]) -> Result<CsvWriter> {
-        let file = File::create(&path).map_err(|e| FexdemError::io(&path, "cannot create", e))?;
-        let mut w = CsvWriter {
-            path,
-            out: BufWriter::new(file),
-        };
-        w.line(&header.join(","))?;
-        Ok(w)
-    }
-
-    pub fn line(&mut self, text: &str) -> Result<()> {
-        writeln!(self.out, "{text}").map_err(|e| FexdemError::io(&self.path, "cannot write", e))
-    }
-
-    pub fn flush(&mut self) -> Result<()> {
-        self.out
-            .flush()
-            .map_err(|e| FexdemError::io(&self.path, "cannot write", e))
-    }
-}
-
-/// Format a number for CSV: shortest round-trip form; NaN for undefined.
-pub fn number(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:e}")
-    } else {
-        "NaN".to_string()
-    }
-}
+use std::path::Path;
 
 /// Columns `wall{K}_fx,wall{K}_fy,wall{K}_fz,wall{K}_pos` for every wall.
 pub fn wall_columns(n_walls: usize) -> Vec<String> {
@@ -149,7 +63,8 @@ pub fn particles_csv(system: &DemSystem) -> String {
         ];
         let _ = write!(out, "{i}");
         for value in row {
-            let _ = write!(out, ",{}", number(value));
+            out.push(',');
+            push_f64(&mut out, value);
         }
         out.push('\n');
     }
@@ -157,23 +72,15 @@ pub fn particles_csv(system: &DemSystem) -> String {
 }
 
 /// Header of `contact_history.csv`.
-pub fn contact_history_header() -> Vec<String> {
-    "step,time,a,b,overlap,fn,ft,fx,fy,fz,px,py,pz"
-        .split(',')
-        .map(String::from)
-        .collect()
-}
+pub const CONTACT_HISTORY_HEADER: [&str; 13] = [
+    "step", "time", "a", "b", "overlap", "fn", "ft", "fx", "fy", "fz", "px", "py", "pz",
+];
 
-/// Rows of `contact_history.csv` for every active contact now.
-pub fn contact_history_rows(system: &DemSystem) -> String {
+/// Append one `contact_history.csv` row per active contact now (force on a).
+pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()> {
     let p = &system.particles;
-    let mut out = String::new();
-    let mut row = |b: String,
-                   a: usize,
-                   r: &crate::dem::contact::PairResult,
-                   point: nalgebra::Vector3<f64>| {
-        let _ = write!(out, "{},{},{a},{b}", system.step, number(system.time));
-        for v in [
+    let mut row = |a: usize, b: &str, r: &PairResult, point: Vector3<f64>| -> Result<()> {
+        let numbers = [
             r.overlap,
             r.normal_force,
             r.tangential_force,
@@ -183,10 +90,15 @@ pub fn contact_history_rows(system: &DemSystem) -> String {
             point.x,
             point.y,
             point.z,
-        ] {
-            let _ = write!(out, ",{}", number(v));
-        }
-        out.push('\n');
+        ];
+        let mut fields = vec![
+            Field::Int(system.step as i64),
+            Field::F64(system.time),
+            Field::Int(a as i64),
+            Field::Str(b),
+        ];
+        fields.extend(numbers.map(Field::F64));
+        Ok(csv.write_fields(&fields)?)
     };
     for (k, r) in system.contacts.result.iter().enumerate() {
         if r.overlap > 0.0 {
@@ -196,11 +108,11 @@ pub fn contact_history_rows(system: &DemSystem) -> String {
             );
             let n = (p.position[b] - p.position[a]).normalize();
             row(
-                b.to_string(),
                 a,
+                &b.to_string(),
                 r,
                 p.position[a] + n * (p.radius[a] - 0.5 * r.overlap),
-            );
+            )?;
         }
     }
     let n_walls = system.walls.len();
@@ -209,10 +121,10 @@ pub fn contact_history_rows(system: &DemSystem) -> String {
             let (i, w) = (slot / n_walls, slot % n_walls);
             let wall = &system.walls[w];
             let point = p.position[i] - wall.normal * wall.signed_distance(&p.position[i]);
-            row(format!("wall:{w}"), i, r, point);
+            row(i, &format!("wall:{w}"), r, point)?;
         }
     }
-    out
+    Ok(())
 }
 
 /// The saved state: input of `fexdem stress`.
