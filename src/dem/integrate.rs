@@ -183,13 +183,21 @@ impl RigidInertia {
     }
 }
 
-/// `Rot(θ) v`: v rotated by the rotation vector θ (Rodrigues' formula).
+/// `Rot(θ) v`: v rotated by the rotation vector θ, Rodrigues' formula
+/// `v + s θ × v + c θ × (θ × v)` with `s = sin|θ|/|θ|`, `c = (1 − cos|θ|)/|θ|²`.
+/// For |θ| < 1e-2 (always, in DEM: |θ| = |ω|Δt/2) `s` and `c` are their
+/// Taylor series to the θ⁶ term, whose remainder θ⁸/9! < 3e-22 is below
+/// round-off, so no sine, cosine or square root is needed.
 #[inline]
 fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
-    if theta.norm_squared() == 0.0 {
-        return *v;
+    let t2 = theta.norm_squared();
+    if t2 >= 1e-4 {
+        return UnitQuaternion::from_scaled_axis(*theta).transform_vector(v);
     }
-    UnitQuaternion::from_scaled_axis(*theta).transform_vector(v)
+    let s = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
+    let c = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+    let tv = theta.cross(v);
+    v + tv * s + theta.cross(&tv) * c
 }
 
 /// The drift: positions and orientations to step n+1.
