@@ -1,5 +1,6 @@
 //! `fexdem bench [--shape sphere|ellipsoid] [--n N] [--steps S] [--input packing.csv]
-//! [--export packing.csv] [--json] [--threads N]`
+//! [--export packing.csv] [--sphere-input packing.csv] [--sphere-export packing.csv]
+//! [--json] [--threads N]`
 //!
 //! Times the engine on a settled dense bed of polydisperse quartz spheres
 //! (the paper's Table 2 material, r = 1–2.5 mm, restitution 0.5, μ = 0.5
@@ -14,7 +15,9 @@
 //! bed of the same n and seed is then settled too and both are timed one
 //! right after the other, so that the reported cost ratio (ellipsoid /
 //! sphere time per particle-step, the target ≤ 5) is measured under
-//! the same machine load.
+//! the same machine load. `--sphere-input` / `--sphere-export` read / write
+//! that reference bed (with `--input` / `--export` for the ellipsoid bed,
+//! a re-timing skips both settlings).
 
 use crate::dem::boundary::wall::{Wall, WallMotion};
 use crate::dem::material::{Damping, Material};
@@ -49,6 +52,13 @@ pub struct BenchArgs {
     /// Write the settled packing that is timed.
     #[arg(long)]
     pub export: Option<PathBuf>,
+    /// `--shape ellipsoid`: time this sphere packing as the reference
+    /// instead of generating and settling one.
+    #[arg(long)]
+    pub sphere_input: Option<PathBuf>,
+    /// `--shape ellipsoid`: write the settled reference sphere packing.
+    #[arg(long)]
+    pub sphere_export: Option<PathBuf>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
