@@ -80,17 +80,22 @@ fn shipped_deposition_comes_to_rest_with_plausible_porosity() {
     // At rest, Bagi's stress is symmetric (eq. 21 with balanced angular
     // momentum) while Weber's, which misses the boundary-radius gaps, is not;
     // eq. (12) gives static_equivalence = bagi, and the inertial terms vanish
-    // so nicot_modified = de_saxce_modified = bagi. The residual imbalance at
-    // an unbalanced force ratio of 1e-4 bounds the differences: 1e-3 of |σ|.
+    // so nicot_modified = de_saxce_modified = bagi. At the settle criterion
+    // (mean net force 1e-4 of the mean contact force) the residual moments
+    // are ~1e-4 of the contact moments, and the off-diagonal stresses of a
+    // bed under gravity are a few times smaller than |σ|: Bagi's RAI is then
+    // a few 1e-4 (the paper: "below 0.03 %"), bounded here by 1e-3, while
+    // Weber's is 1–30 % (the paper), bounded below by ten times Bagi's. The
+    // deep-rest test below shows Bagi's RAI → 0 as the imbalance vanishes.
     let report = fexdem::stress::evaluate(&spec.system.stress_input(&spec.stress));
     let bagi = report.stress.bagi.matrix();
     let weber_rai = report.stress.weber.rai.expect("weber rai");
     let bagi_rai = report.stress.bagi.rai.expect("bagi rai");
     eprintln!("RAI bagi {bagi_rai:.3e}, weber {weber_rai:.3e}");
-    assert!(bagi_rai < 1e-6, "Bagi RAI {bagi_rai}");
+    assert!(bagi_rai < 1e-3, "Bagi RAI {bagi_rai}");
     assert!(
-        weber_rai > 1e-3,
-        "Weber RAI {weber_rai} should be measurably asymmetric"
+        weber_rai > 10.0 * bagi_rai,
+        "Weber RAI {weber_rai} should be far above Bagi's {bagi_rai}"
     );
     for (name, other) in [
         (
@@ -109,4 +114,41 @@ fn shipped_deposition_comes_to_rest_with_plausible_porosity() {
             "{name} differs from bagi by {gap:e} relative at rest"
         );
     }
+}
+
+/// Deep rest: 68 monodisperse spheres (the paper's smallest deposition)
+/// settled as shipped (contact damping, ratio < 1e-4), then relaxed with a
+/// background damping of 200/s until the unbalanced force ratio is below
+/// 1e-9. Background damping vanishes with the velocities, so the final state
+/// is a static equilibrium of contact forces and gravity alone, in which
+/// Bagi's stress must be symmetric (RAI < 1e-6, the bound; it scales
+/// with the residual imbalance) while Weber's is not (> 1e-3).
+#[test]
+fn bagi_is_symmetric_at_deep_rest_where_weber_is_not() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("rve/series/deposition_68.toml");
+    let mut spec = load_rve_config(&path).expect("config");
+    let scenario = spec.scenario.clone();
+    let settled = scenario
+        .run(&mut spec.system, 1_000_000, &mut |_| Ok(()))
+        .expect("runs");
+    assert!(settled.reason.starts_with("settled"), "{}", settled.reason);
+    spec.system.background_damping = 200.0;
+    let relax = Scenario::Deposition {
+        settle_ratio: 1e-9,
+        max_steps: 400_000,
+        check_every: 1000,
+    };
+    let outcome = relax
+        .run(&mut spec.system, 1_000_000, &mut |_| Ok(()))
+        .expect("runs");
+    assert!(outcome.reason.starts_with("settled"), "{}", outcome.reason);
+    let report = fexdem::stress::evaluate(&spec.system.stress_input(&spec.stress));
+    let bagi_rai = report.stress.bagi.rai.expect("bagi rai");
+    let weber_rai = report.stress.weber.rai.expect("weber rai");
+    eprintln!(
+        "deep rest after {} steps: RAI bagi {bagi_rai:.3e}, weber {weber_rai:.3e}",
+        outcome.steps
+    );
+    assert!(bagi_rai < 1e-6, "Bagi RAI {bagi_rai}");
+    assert!(weber_rai > 1e-3, "Weber RAI {weber_rai}");
 }

@@ -180,7 +180,25 @@ impl DemSystem {
         }
         self.pair_forces();
         self.wall_forces();
-        self.accumulate()
+        self.accumulate()?;
+        if self.step == 0 && !self.drift_pending {
+            self.energy_budget += self.initial_elastic_energy();
+        }
+        Ok(())
+    }
+
+    /// Elastic energy stored in the contacts of a configuration given with
+    /// overlaps (a packing read from a file), for the energy guard: a Hertz
+    /// contact stores ∫F dδ = 2/5 F δ (the normal forces of the first
+    /// evaluation are elastic up to the damping of the given velocities).
+    fn initial_elastic_energy(&self) -> f64 {
+        self.contacts
+            .result
+            .iter()
+            .chain(&self.wall_results)
+            .filter(|r| r.overlap > 0.0)
+            .map(|r| 0.4 * r.normal_force * r.overlap)
+            .sum()
     }
 
     /// The parallel pair loop: each pair writes only its own slots.

@@ -13,16 +13,27 @@
 //! * Normal damping: `F_d = −c_n v_n`, `c_n = 2 ξ_n sqrt(m* k_n)`,
 //!   `v_n = (v_B − v_A)·n` (negative while approaching). The total
 //!   `F_N = F_e + F_d` is clamped at zero: contacts never attract.
-//! * Tangential (Mindlin, no-slip stiffness): `k_t = 8 G* a`, with the
-//!   incremental tangential displacement ξ of B relative to A kept per
-//!   contact, first rotated into the current tangent plane (projected and
-//!   rescaled to its old length), then `ξ += v_t Δt`. Force on A:
-//!   `F_t = k_t ξ + c_t v_t`, `c_t = 2 ξ_t sqrt(m* k_t)`.
-//! * Coulomb: if `|F_t| > μ F_N`, `F_t` is scaled to `μ F_N` and the history
-//!   reset to `ξ = F_t / k_t`: while sliding, the spring alone carries the
-//!   friction force (no damping on top). Resetting to `(F_t − c_t v_t)/k_t`
-//!   instead (a common choice) makes ξ point *against* the friction when
-//!   the damping term alone exceeds μ F_N (at the first instants of an
+//! * Tangential (Mindlin, no-slip stiffness `k_t = 8 G* a`), incremental:
+//!   the history is the elastic tangential force `F_s` on A (N), first turned
+//!   into the current tangent plane (projected and rescaled to its old
+//!   length), then `F_s += k_t v_t Δt` with `v_t` the tangential part of the
+//!   relative velocity (so `dF_s = k_t dξ`, ξ the tangential displacement of
+//!   B relative to A). Force on A: `F_t = F_s + c_t v_t`,
+//!   `c_t = 2 ξ_t sqrt(m* k_t)`.
+//!
+//!   Why incremental: the "total" form `F_t = k_t(δ) ξ` (LAMMPS' plain
+//!   `mindlin`) is not a conservative force field — a contact that carries a
+//!   tangential load ξ₀ and oscillates in δ and ξ exchanges work
+//!   ∝ (a_high − a_low) ξ₀ Δξ per cycle, *first* order in the oscillation —
+//!   and it pumped energy into packings at rest: the kinetic energy of a
+//!   settled bed grew exponentially (by ~1 % per 10⁴ steps) even against a
+//!   background damping of 200/s. The incremental form leaves an error of
+//!   third order in the oscillation amplitude, which the damping removes.
+//! * Coulomb: if `|F_t| > μ F_N`, `F_t` is scaled to `μ F_N` and the spring
+//!   reset to `F_s = F_t`: while sliding, the spring alone carries the
+//!   friction force (no damping on top). Resetting to `F_t − c_t v_t`
+//!   instead (a common choice) makes the spring point *against* the friction
+//!   when the damping term alone exceeds μ F_N (the first instants of an
 //!   oblique impact), and the force then flips sign and drives the slip;
 //!   `tests/dem_conservation.rs` shows the impulse solution this way.
 
@@ -57,12 +68,13 @@ pub struct ContactForce {
     pub normal_stiffness: f64,
 }
 
-/// Evaluate the law and advance the tangential history `xi` (m) by `dt` (s).
+/// Evaluate the law and advance the tangential spring force `spring` (N, on
+/// A, the contact's history) by `dt` (s).
 #[inline]
 pub fn hertz_mindlin(
     kin: &ContactKinematics,
     law: &PairLaw,
-    xi: &mut Vector3<f64>,
+    spring: &mut Vector3<f64>,
     dt: f64,
 ) -> ContactForce {
     let n = kin.normal;
@@ -75,12 +87,12 @@ pub fn hertz_mindlin(
     let normal_force = (elastic - normal_damping * normal_speed).max(0.0);
 
     let tangential_velocity = kin.relative_velocity - normal_speed * n;
-    rotate_into_tangent_plane(xi, &n);
-    *xi += tangential_velocity * dt;
     let tangential_stiffness = 8.0 * law.effective_shear * contact_radius;
+    rotate_into_tangent_plane(spring, &n);
+    *spring += tangential_velocity * (tangential_stiffness * dt);
     let tangential_damping =
         2.0 * law.tangential_damping_ratio * (kin.mass_effective * tangential_stiffness).sqrt();
-    let mut tangential = *xi * tangential_stiffness + tangential_velocity * tangential_damping;
+    let mut tangential = *spring + tangential_velocity * tangential_damping;
     let limit = law.friction * normal_force;
     let magnitude = tangential.norm();
     if magnitude > limit {
@@ -89,7 +101,7 @@ pub fn hertz_mindlin(
         } else {
             0.0
         };
-        *xi = tangential / tangential_stiffness;
+        *spring = tangential;
     }
     ContactForce {
         force: tangential - normal_force * n,
@@ -99,17 +111,17 @@ pub fn hertz_mindlin(
     }
 }
 
-/// Project the tangential displacement onto the plane ⟂ `n` keeping its
-/// length (the contact frame turned with the bodies).
+/// Project a tangential vector onto the plane ⟂ `n` keeping its length
+/// (the contact frame turned with the bodies).
 #[inline]
-fn rotate_into_tangent_plane(xi: &mut Vector3<f64>, n: &Vector3<f64>) {
-    let old = xi.norm_squared();
+pub fn rotate_into_tangent_plane(t: &mut Vector3<f64>, n: &Vector3<f64>) {
+    let old = t.norm_squared();
     if old == 0.0 {
         return;
     }
-    *xi -= xi.dot(n) * n;
-    let new = xi.norm_squared();
+    *t -= t.dot(n) * n;
+    let new = t.norm_squared();
     if new > 0.0 {
-        *xi *= (old / new).sqrt();
+        *t *= (old / new).sqrt();
     }
 }

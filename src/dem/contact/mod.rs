@@ -36,7 +36,8 @@ pub struct PairResult {
 /// Per-pair contact state, parallel to the neighbour list.
 #[derive(Clone, Debug, Default)]
 pub struct PairContacts {
-    /// Tangential displacement history ξ (m), zero when not touching.
+    /// Tangential history: the elastic tangential force F_s on i (N), zero
+    /// when not touching (see `hertz_mindlin`).
     pub history: Vec<Vector3<f64>>,
     /// This step's results.
     pub result: Vec<PairResult>,
