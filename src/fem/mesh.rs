@@ -278,10 +278,21 @@ impl<'a> Cursor<'a> {
         Ok(v)
     }
 
-    /// A count of items, each needing at least `min_bytes` in the file.
-    fn count(&mut self, expected: &str, min_bytes: usize) -> Result<usize, FemError> {
+    /// A count of items, each made of `numbers` numbers taking at least
+    /// `binary_bytes` in a binary file (2 bytes per number in ASCII).
+    fn count(
+        &mut self,
+        expected: &str,
+        numbers: usize,
+        binary_bytes: usize,
+    ) -> Result<usize, FemError> {
         let at = self.pos;
         let n = self.size(expected)?;
+        let min_bytes = if self.binary {
+            binary_bytes
+        } else {
+            2 * numbers
+        };
         let left = (self.data.len() - self.pos) as u64;
         if n > MAX_COUNT || n.saturating_mul(min_bytes as u64) > left {
             return Err(self.error_at(
@@ -438,7 +449,7 @@ fn read_format(c: &mut Cursor<'_>) -> Result<(), FemError> {
 
 fn read_physical_names(c: &mut Cursor<'_>, mesh: &mut Mesh) -> Result<(), FemError> {
     let binary = std::mem::replace(&mut c.binary, false); // always ASCII
-    let n = c.count("number of physical names", 6)?;
+    let n = c.count("number of physical names", 3, 6)?;
     for _ in 0..n {
         let dim = c.int("physical dimension")?;
         let tag = c.int("physical tag")?;
@@ -464,7 +475,7 @@ fn read_physical_names(c: &mut Cursor<'_>, mesh: &mut Mesh) -> Result<(), FemErr
 fn read_entities(c: &mut Cursor<'_>, mesh: &mut Mesh) -> Result<(), FemError> {
     let mut counts = [0usize; 4];
     for (dim, n) in counts.iter_mut().enumerate() {
-        *n = c.count(&format!("number of dimension-{dim} entities"), 4)?;
+        *n = c.count(&format!("number of dimension-{dim} entities"), 5, 4)?;
     }
     for (dim, &n) in counts.iter().enumerate() {
         for _ in 0..n {
@@ -473,13 +484,13 @@ fn read_entities(c: &mut Cursor<'_>, mesh: &mut Mesh) -> Result<(), FemError> {
             for _ in 0..coords {
                 c.float("entity bounding-box coordinate")?;
             }
-            let np = c.count("number of physical tags", 1)?;
+            let np = c.count("number of physical tags", 1, 4)?;
             let mut tags = Vec::with_capacity(np);
             for _ in 0..np {
                 tags.push(c.int("physical tag")?);
             }
             if dim > 0 {
-                let nb = c.count("number of bounding entities", 1)?;
+                let nb = c.count("number of bounding entities", 1, 4)?;
                 for _ in 0..nb {
                     c.int("bounding entity tag")?;
                 }
@@ -495,8 +506,8 @@ fn read_nodes(
     mesh: &mut Mesh,
     index: &mut HashMap<u64, usize>,
 ) -> Result<(), FemError> {
-    let blocks = c.count("number of node entity blocks", 4)?;
-    let total = c.count("number of nodes", 4)?;
+    let blocks = c.count("number of node entity blocks", 4, 20)?;
+    let total = c.count("number of nodes", 4, 32)?;
     c.size("minimum node tag")?;
     c.size("maximum node tag")?;
     mesh.nodes.reserve(total);
@@ -510,7 +521,7 @@ fn read_nodes(
         if parametric != 0 {
             return Err(c.error_at(at, "expected parametric flag 0 (parametric nodes are not supported; export without SaveParametric)"));
         }
-        let n = c.count("number of nodes in block", 4)?;
+        let n = c.count("number of nodes in block", 4, 32)?;
         tags.clear();
         for _ in 0..n {
             tags.push(c.size("node tag")?);
@@ -541,8 +552,8 @@ fn read_elements(
     mesh: &mut Mesh,
     index: &HashMap<u64, usize>,
 ) -> Result<(), FemError> {
-    let blocks = c.count("number of element entity blocks", 4)?;
-    c.count("number of elements", 4)?;
+    let blocks = c.count("number of element entity blocks", 4, 20)?;
+    c.count("number of elements", 2, 16)?;
     c.size("minimum element tag")?;
     c.size("maximum element tag")?;
     for _ in 0..blocks {
@@ -561,7 +572,7 @@ fn read_elements(
             GmshType::Surface(k) => k.node_count(),
             GmshType::Skip(n) => n,
         };
-        let n = c.count("number of elements in block", 4 * (nn + 1))?;
+        let n = c.count("number of elements in block", nn + 1, 8 * (nn + 1))?;
         for _ in 0..n {
             c.size("element tag")?;
             let mut nodes = [0usize; MAX_NODES];
