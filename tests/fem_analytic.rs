@@ -1,4 +1,5 @@
 //! Linear elastic solutions against closed forms.
+#![allow(clippy::needless_range_loop)] // index loops over xyz components
 
 use fexdem::fem::boundary::{
     body_load, group_faces, pressure_load, surface_load, Load, LoadCase, Ramp,

@@ -1,6 +1,7 @@
 //! Gmsh files written by the installed gmsh (meshes/*.msh, regenerate with
 //! the commands at the top of each .geo), malformed files, problem files,
 //! and the end-to-end `run_problem`.
+#![allow(clippy::needless_range_loop)] // index loops over xyz components
 
 use std::path::{Path, PathBuf};
 
@@ -311,9 +312,9 @@ pressure = 1.0e5
     let (p, e, nu) = (1.0e5, 5.0e7, 0.25);
     let strain = -p * (1.0 - 2.0 * nu) / e;
     for (n, x) in model.mesh.nodes.iter().enumerate() {
-        for d in 0..3 {
+        for (d, xd) in x.iter().enumerate() {
             assert!(
-                (model.u[3 * n + d] - strain * x[d]).abs() < 1e-10 * strain.abs() * 2.0,
+                (model.u[3 * n + d] - strain * xd).abs() < 1e-10 * strain.abs() * 2.0,
                 "node {n}"
             );
         }

@@ -1,6 +1,7 @@
 //! The global Newton–Raphson loop on a nonlinear material (Drucker–Prager
 //! with hardening, non-associative): quadratic convergence with the
 //! consistent tangent, step cutting, and the non-convergence error.
+#![allow(clippy::needless_range_loop)] // index loops over xyz components
 
 use fexdem::fem::boundary::{LoadCase, Ramp};
 use fexdem::fem::element::ElementKind;

@@ -3,6 +3,7 @@
 //! `u = A x + c` prescribed on the boundary nodes, the interior nodes must
 //! follow the same field and every Gauss point must carry the constant
 //! stress `σ = D sym(A)` — to round-off (1e-10 relative).
+#![allow(clippy::needless_range_loop)] // index loops over xyz components
 
 use fexdem::fem::boundary::{LoadCase, Ramp};
 use fexdem::fem::element::{ElementKind, TET10_EDGES};

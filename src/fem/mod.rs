@@ -28,6 +28,10 @@
 //!
 //! Entry point for the CLI: [`run_problem`].
 
+// Index loops over small fixed-size arrays (Voigt components, element
+// nodes, space dimensions) read like the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod assembly;
 pub mod boundary;
 pub mod driver;

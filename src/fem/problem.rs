@@ -342,9 +342,8 @@ impl Problem {
         if s.count == 0 {
             return Err(bad(f, "steps.count: expected at least 1".to_owned()));
         }
-        if !(s.tolerance > 0.0 && s.tolerance < 1.0)
-            || !(s.displacement_tolerance > 0.0 && s.displacement_tolerance < 1.0)
-        {
+        let in_unit = |v: f64| v > 0.0 && v < 1.0;
+        if !in_unit(s.tolerance) || !in_unit(s.displacement_tolerance) {
             return Err(bad(
                 f,
                 "steps.tolerance / steps.displacement_tolerance: expected numbers in (0, 1)"
