@@ -400,3 +400,50 @@ print(g.GetNumberOfPoints(), g.GetNumberOfCells(), g.GetCellType(0),
     assert_eq!(stdout.trim(), expected);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The Gmsh→VTK node reordering of hex20 and tet10 is right if VTK itself
+/// sums the cell volumes of a sheared mesh to the value our own quadrature
+/// gives. (vtkCellSizeFilter triangulates quadratic cells into linear tets
+/// through their mid-edge nodes, so the mesh is kept affine, where that is
+/// exact; a wrong node order gives overlapping sub-tets and a wrong volume.)
+#[test]
+fn vtk_computes_the_same_cell_volumes_as_our_quadrature() {
+    let python = "/usr/bin/python3";
+    let has_vtk = std::process::Command::new(python)
+        .args(["-c", "import vtk"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_vtk {
+        println!("SKIPPED: {python} with the vtk module (Debian python3-vtk9) is not installed");
+        return;
+    }
+    let dir = scratch("vtkorder");
+    std::fs::create_dir_all(&dir).unwrap();
+    for kind in [ElementKind::Hex8, ElementKind::Hex20, ElementKind::Tet4, ElementKind::Tet10] {
+        let mut mesh = box_mesh(kind, [1.0, 0.0, 0.0], [2.0, 1.2, 0.5], [2, 2, 1]);
+        mesh.map_nodes(|[x, y, z]| [x + 0.3 * y - 0.2 * z, 0.9 * y + 0.1 * z, z + 0.25 * x]);
+        let ours = volume(&mesh);
+        let model = Model::new(mesh, Default::default(), Integration::Full, |_, _| {
+            Ok(Box::new(fexdem::fem::LinearElastic::new(1.0, 0.0)) as Box<dyn fexdem::fem::MaterialPoint>)
+        })
+        .unwrap();
+        let file = dir.join(format!("{kind:?}.vtu"));
+        fexdem::fem::output::write_vtu(&file, &model).unwrap();
+        let script = r#"
+import sys, vtk
+r = vtk.vtkXMLUnstructuredGridReader()
+r.SetFileName(sys.argv[1])
+r.Update()
+f = vtk.vtkCellSizeFilter()
+f.SetInputConnection(r.GetOutputPort())
+f.Update()
+v = f.GetOutput().GetCellData().GetArray("Volume")
+print(repr(sum(v.GetValue(i) for i in range(v.GetNumberOfTuples()))))
+"#;
+        let o = std::process::Command::new(python).args(["-c", script]).arg(&file).output().unwrap();
+        let theirs: f64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(f64::NAN);
+        println!("{kind:?}: our volume {ours:.12}, VTK {theirs:.12}");
+        assert!(((theirs - ours) / ours).abs() < 1e-9, "{kind:?}: VTK volume {theirs} vs {ours}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
