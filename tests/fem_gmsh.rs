@@ -419,12 +419,18 @@ fn vtk_computes_the_same_cell_volumes_as_our_quadrature() {
     }
     let dir = scratch("vtkorder");
     std::fs::create_dir_all(&dir).unwrap();
-    for kind in [ElementKind::Hex8, ElementKind::Hex20, ElementKind::Tet4, ElementKind::Tet10] {
+    for kind in [
+        ElementKind::Hex8,
+        ElementKind::Hex20,
+        ElementKind::Tet4,
+        ElementKind::Tet10,
+    ] {
         let mut mesh = box_mesh(kind, [1.0, 0.0, 0.0], [2.0, 1.2, 0.5], [2, 2, 1]);
         mesh.map_nodes(|[x, y, z]| [x + 0.3 * y - 0.2 * z, 0.9 * y + 0.1 * z, z + 0.25 * x]);
         let ours = volume(&mesh);
         let model = Model::new(mesh, Default::default(), Integration::Full, |_, _| {
-            Ok(Box::new(fexdem::fem::LinearElastic::new(1.0, 0.0)) as Box<dyn fexdem::fem::MaterialPoint>)
+            Ok(Box::new(fexdem::fem::LinearElastic::new(1.0, 0.0))
+                as Box<dyn fexdem::fem::MaterialPoint>)
         })
         .unwrap();
         let file = dir.join(format!("{kind:?}.vtu"));
@@ -440,10 +446,20 @@ f.Update()
 v = f.GetOutput().GetCellData().GetArray("Volume")
 print(repr(sum(v.GetValue(i) for i in range(v.GetNumberOfTuples()))))
 "#;
-        let o = std::process::Command::new(python).args(["-c", script]).arg(&file).output().unwrap();
-        let theirs: f64 = String::from_utf8_lossy(&o.stdout).trim().parse().unwrap_or(f64::NAN);
+        let o = std::process::Command::new(python)
+            .args(["-c", script])
+            .arg(&file)
+            .output()
+            .unwrap();
+        let theirs: f64 = String::from_utf8_lossy(&o.stdout)
+            .trim()
+            .parse()
+            .unwrap_or(f64::NAN);
         println!("{kind:?}: our volume {ours:.12}, VTK {theirs:.12}");
-        assert!(((theirs - ours) / ours).abs() < 1e-9, "{kind:?}: VTK volume {theirs} vs {ours}");
+        assert!(
+            ((theirs - ours) / ours).abs() < 1e-9,
+            "{kind:?}: VTK volume {theirs} vs {ours}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

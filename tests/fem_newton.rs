@@ -6,14 +6,16 @@
 use fexdem::fem::boundary::{LoadCase, Ramp};
 use fexdem::fem::element::ElementKind;
 use fexdem::fem::generate::box_mesh;
-use fexdem::fem::material::{DruckerPrager, MaterialPoint};
+use fexdem::fem::material::{
+    DruckerPrager, LinearElastic, MaterialError, MaterialPoint, Tangent, Voigt,
+};
 use fexdem::fem::quadrature::Integration;
 use fexdem::fem::solver::{IterationRecord, Model, StepSettings};
 use fexdem::fem::FemError;
 
 /// A 1 m cube of hex8 elements on a rough fixed base, compressed by a rough
 /// top platen by `shortening` (m): heterogeneous plastic flow.
-fn compressed_block(shortening: f64) -> Model {
+fn compressed_block(shortening: f64, dilatancy_deg: f64) -> Model {
     let mesh = box_mesh(ElementKind::Hex8, [0.0; 3], [1.0; 3], [3, 3, 3]);
     let mut loads = LoadCase::default();
     let bottom = mesh.surface_group_nodes("zmin").unwrap();
@@ -24,7 +26,7 @@ fn compressed_block(shortening: f64) -> Model {
     loads.fix(&top, 0, Ramp::Linear(0.0));
     loads.fix(&top, 1, Ramp::Linear(0.0));
     loads.fix(&top, 2, Ramp::Linear(-shortening));
-    Model::new(mesh, loads, Integration::Full, |_, _| {
+    Model::new(mesh, loads, Integration::Full, move |_, _| {
         Ok(Box::new(DruckerPrager::from_mohr_coulomb(
             1.0e7, 0.3, 30.0, 10.0, 1.0e4, 1.0e5,
         )) as Box<dyn MaterialPoint>)
@@ -32,16 +34,11 @@ fn compressed_block(shortening: f64) -> Model {
     .unwrap()
 }
 
-fn top_force(model: &Model) -> f64 {
-    let top = model.mesh.surface_group_nodes("zmax").unwrap();
-    top.iter().map(|&n| model.f_int[3 * n + 2]).sum()
-}
-
 /// Convergence order from three successive residuals:
 /// p = ln(r_{k+1}/r_k) / ln(r_k/r_{k-1}) (2 for Newton with an exact tangent).
 #[test]
 fn newton_converges_quadratically_with_the_consistent_tangent() {
-    let mut model = compressed_block(0.02);
+    let mut model = compressed_block(0.02, 10.0);
     let settings = StepSettings {
         count: 4,
         tolerance: 1e-12,
@@ -92,70 +89,97 @@ fn newton_converges_quadratically_with_the_consistent_tangent() {
     );
 }
 
-/// Newton needs more iterations for one big step than for eighth steps.
-/// With the iteration cap set to what the eighth steps need, the single
-/// big step must fail and be halved until it goes through; the run then
-/// completes (sub-steps of 1/4 and 1/8). The end force must match the run in
-/// 8 equal steps up to the step-size dependence of the return mapping on
-/// this nearly proportional path (1e-4 relative; measured ~1e-6).
+/// A material point that refuses strain increments larger than `limit`
+/// (as a DEM RVE does when a step would blow it up), elastic otherwise.
+struct IncrementLimited {
+    inner: LinearElastic,
+    limit: f64,
+}
+
+impl MaterialPoint for IncrementLimited {
+    fn trial(&mut self, de: &Voigt) -> Result<(Voigt, Tangent), MaterialError> {
+        let size = de.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if size > self.limit {
+            return Err(MaterialError(format!(
+                "strain increment {size:.2e} exceeds {:.2e}",
+                self.limit
+            )));
+        }
+        self.inner.trial(de)
+    }
+    fn commit(&mut self) {
+        self.inner.commit();
+    }
+    fn revert(&mut self) {
+        self.inner.revert();
+    }
+    fn checkpoint(&self) -> serde_json::Value {
+        self.inner.checkpoint()
+    }
+    fn stress(&self) -> Voigt {
+        self.inner.stress()
+    }
+}
+
+/// Uniaxial compression of a cube by 1 % (ν = 0, smooth supports) in one
+/// load step, with material points that accept at most 0.3 % strain per
+/// step: the step is rejected, halved twice (0.25 % sub-steps) and
+/// completes; the end state is the exact uniform one, u_z = −0.01 z.
 #[test]
 fn too_large_step_is_cut_and_completes() {
-    let iterations_needed = |count: usize| {
-        let mut m = compressed_block(0.02);
-        let s = StepSettings {
-            count,
-            max_iterations: 40,
-            cuts: 0,
-            ..StepSettings::default()
-        };
-        let summary = m.run(&s, &mut |_, _| Ok(()), &mut |_| {}).unwrap();
-        (
-            summary
-                .steps
-                .iter()
-                .map(|x| x.iterations)
-                .max()
-                .unwrap_or(0),
-            top_force(&m),
-        )
-    };
-    let (n_big, _) = iterations_needed(1);
-    let (n_small, f_ref) = iterations_needed(8);
-    println!("iterations: one step {n_big}, eighth steps {n_small}");
-    assert!(
-        n_small < n_big,
-        "the test needs a big step that is harder than small ones"
+    let mesh = box_mesh(ElementKind::Hex8, [0.0; 3], [1.0; 3], [2, 2, 2]);
+    let mut loads = LoadCase::default();
+    for (group, comp) in [("xmin", 0), ("ymin", 1), ("zmin", 2)] {
+        loads.fix(
+            &mesh.surface_group_nodes(group).unwrap(),
+            comp,
+            Ramp::Linear(0.0),
+        );
+    }
+    loads.fix(
+        &mesh.surface_group_nodes("zmax").unwrap(),
+        2,
+        Ramp::Linear(-0.01),
     );
-
-    let mut model = compressed_block(0.02);
+    let mut model = Model::new(mesh, loads, Integration::Full, |_, _| {
+        Ok(Box::new(IncrementLimited {
+            inner: LinearElastic::new(1.0e7, 0.0),
+            limit: 3.0e-3,
+        }) as Box<dyn MaterialPoint>)
+    })
+    .unwrap();
     let settings = StepSettings {
         count: 1,
-        max_iterations: n_small,
-        cuts: 8,
+        cuts: 4,
         ..StepSettings::default()
     };
-    let mut failed_attempts = 0;
+    let mut failed = Vec::new();
     let summary = model
         .run(&settings, &mut |_, _| Ok(()), &mut |r: &IterationRecord| {
-            if r.status.starts_with("no convergence") {
-                failed_attempts += 1;
+            println!(
+                "{} t={} it={} ratio={:.3e} inc={:.3e} {}",
+                r.attempt, r.time, r.iteration, r.residual_ratio, r.increment, r.status
+            );
+            if r.status.starts_with("material point") {
+                failed.push(r.time);
             }
         })
         .unwrap();
     println!(
-        "cuts {}, iterations {}, failed attempts {failed_attempts}",
+        "cuts {}, failed attempts at t = {failed:?}, iterations {}",
         summary.total_cuts, summary.total_iterations
     );
-    assert!(summary.total_cuts >= 1 && failed_attempts == summary.total_cuts);
+    assert_eq!(summary.total_cuts, 2);
+    assert_eq!(failed, vec![1.0, 0.5]);
     assert_eq!(summary.final_time, 1.0);
-    let f = top_force(&model);
-    println!("top force {f:.9e} N, 8-step run {f_ref:.9e} N");
-    assert!(f < 0.0 && ((f - f_ref) / f_ref).abs() < 1e-4);
+    for (n, x) in model.mesh.nodes.iter().enumerate() {
+        assert!((model.u[3 * n + 2] + 0.01 * x[2]).abs() < 1e-12, "node {n}");
+    }
 }
 
 #[test]
 fn too_many_cuts_is_a_non_convergence_error_with_exit_code_3() {
-    let mut model = compressed_block(0.02);
+    let mut model = compressed_block(0.02, 10.0);
     let settings = StepSettings {
         count: 1,
         max_iterations: 1,

@@ -222,6 +222,35 @@ impl Pattern {
     }
 }
 
+/// Prescribed increments of the constrained dofs `du_c` (zero elsewhere)
+/// and the output `force = K_fc du_c` on the free dofs.
+pub struct Lifting<'a> {
+    pub du_c: &'a [f64],
+    pub force: &'a mut [f64],
+}
+
+fn lift(mesh: &Mesh, e: usize, ke: &[f64], constrained: &[bool], l: &mut Lifting<'_>) {
+    let nodes = mesh.elements[e].nodes();
+    let nd = 3 * nodes.len();
+    for (b, &nb) in nodes.iter().enumerate() {
+        for j in 0..3 {
+            let col = 3 * nb + j;
+            let dc = l.du_c[col];
+            if !constrained[col] || dc == 0.0 {
+                continue;
+            }
+            for (a, &na) in nodes.iter().enumerate() {
+                for i in 0..3 {
+                    let row = 3 * na + i;
+                    if !constrained[row] {
+                        l.force[row] += ke[(3 * a + i) * nd + 3 * b + j] * dc;
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// Results of one assembly pass.
 pub struct Assembled {
     /// True if every material tangent was symmetric.
@@ -277,7 +306,9 @@ impl Assembler {
     /// committed state, all dofs): materials get their trial strain
     /// increments; the tangent is scattered into `values` (pattern order),
     /// skipping rows and columns of `constrained` dofs (their diagonal gets
-    /// `diag_scale`), and the internal force into `f_int` (all dofs).
+    /// 1), and the internal force into `f_int` (all dofs). With `lifting`,
+    /// also `K_fc Δu_c` (the coupling of the free rows to a prescribed
+    /// increment of the constrained dofs).
     #[allow(clippy::too_many_arguments)]
     pub fn assemble(
         &mut self,
@@ -286,12 +317,15 @@ impl Assembler {
         du: &[f64],
         states: &mut [ElementState],
         constrained: &[bool],
-        diag_scale: f64,
+        mut lifting: Option<Lifting<'_>>,
         values: &mut [f64],
         f_int: &mut [f64],
     ) -> Result<Assembled, AssemblyError> {
         values.iter_mut().for_each(|v| *v = 0.0);
         f_int.iter_mut().for_each(|v| *v = 0.0);
+        if let Some(l) = lifting.as_mut() {
+            l.force.iter_mut().for_each(|v| *v = 0.0);
+        }
         let mut symmetric = true;
         let n_el = mesh.elements.len();
         let mut start = 0;
@@ -319,12 +353,15 @@ impl Assembler {
                 let ke = &self.ke_buf[(e - start) * MAX_DOF * MAX_DOF..];
                 let fe = &self.fe_buf[(e - start) * MAX_DOF..];
                 scatter(mesh, pattern, e, ke, fe, constrained, values, f_int);
+                if let Some(l) = lifting.as_mut() {
+                    lift(mesh, e, ke, constrained, l);
+                }
             }
             start = end;
         }
         for (d, &c) in constrained.iter().enumerate() {
             if c {
-                values[pattern.diagonal_slot(d)] = diag_scale;
+                values[pattern.diagonal_slot(d)] = 1.0;
             }
         }
         Ok(Assembled { symmetric })

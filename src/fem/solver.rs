@@ -1,17 +1,25 @@
 //! Load stepping with a global Newton–Raphson iteration and step cutting.
 //!
 //! Pseudo-time t goes from 0 to 1 in `count` equal steps. In each step the
-//! prescribed displacements are set to their values at the new time and
-//! the free dofs iterate
+//! free dofs iterate
 //!
 //! `K(u_k) du = F_ext(t) − F_int(u_k)`,  `u_{k+1} = u_k + du`,
+//!
+//! starting from the committed state; the first iteration is the
+//! consistent predictor `K_ff du = F_ext − F_int − K_fc Δu_c` that carries
+//! the new prescribed displacements Δu_c into the interior (so no material
+//! point sees the whole boundary increment concentrated in one layer of
+//! elements, which matters for RVEs); after it the constrained dofs hold
+//! their new values.
 //!
 //! with the material tangent K (consistent tangents give quadratic
 //! convergence). Convergence needs both norms small:
 //! `‖r_free‖ ≤ tol · max(‖F_ext‖, ‖F_int‖)` (F_int over all dofs, so the
 //! support reactions set the scale of displacement-driven problems) and
-//! `‖du‖ ≤ tol_u · ‖u − u_committed‖` (the residual alone is enough at
-//! iteration 0, when nothing has to be solved). A step that does not
+//! `‖du‖ ≤ tol_u · ‖u − u_committed‖`. The residual alone is enough at
+//! iteration 0 (nothing to solve) and when it is negligible,
+//! `‖r_free‖ ≤ 1e-3 · tol · reference` (as Abaqus does for linear
+//! problems: this saves the second factorisation of a linear step). A step that does not
 //! converge within `max_iterations`, diverges, or where a material point
 //! fails, is reverted and retried with half the increment; more than
 //! `cuts` halvings within one step is a [`FemError::NonConvergence`]
@@ -19,7 +27,7 @@
 
 use rayon::prelude::*;
 
-use super::assembly::{Assembler, AssemblyError, ElementState, Pattern};
+use super::assembly::{Assembler, AssemblyError, ElementState, Lifting, Pattern};
 use super::boundary::{LoadCase, Ramp};
 use super::linsolve::{LinearSolver, LinearSolverKind};
 use super::material::MaterialPoint;
@@ -149,12 +157,17 @@ struct Workspace {
     f_ext: Vec<f64>,
     r: Vec<f64>,
     du: Vec<f64>,
+    du_c: Vec<f64>,
+    f_lift: Vec<f64>,
 }
 
 enum Attempt {
     Converged { iterations: usize, ratios: Vec<f64> },
     Failed { iterations: usize, reason: String },
 }
+
+/// A residual this far below the tolerance needs no increment check.
+const NEGLIGIBLE_RESIDUAL: f64 = 1e-3;
 
 fn norm(v: &[f64]) -> f64 {
     v.iter().map(|x| x * x).sum::<f64>().sqrt()
@@ -206,6 +219,8 @@ impl Model {
             f_ext: vec![0.0; n],
             r: vec![0.0; n],
             du: vec![0.0; n],
+            du_c: vec![0.0; n],
+            f_lift: vec![0.0; n],
         };
         Ok(Model {
             mesh,
@@ -341,10 +356,15 @@ impl Model {
         log: &mut dyn FnMut(&IterationRecord),
     ) -> Result<Attempt, FemError> {
         let w = &mut self.work;
+        // iteration 0 starts from the committed state and feels the new
+        // prescribed values through K_fc du_c (a consistent predictor: no
+        // element takes the whole boundary increment alone)
         w.u_trial.copy_from_slice(&self.u);
+        w.du_c.iter_mut().for_each(|v| *v = 0.0);
         for (dof, ramp) in &self.prescribed {
-            w.u_trial[*dof] = ramp.at(t_new);
+            w.du_c[*dof] = ramp.at(t_new) - self.u[*dof];
         }
+        let lifted = w.du_c.iter().any(|&v| v != 0.0);
         self.loads.external_force(t_new, &mut w.f_ext);
         let f_ext_norm = norm(&w.f_ext);
         let mut ratios = Vec::new();
@@ -375,7 +395,10 @@ impl Model {
                 &w.du_step,
                 &mut self.states,
                 &self.constrained,
-                1.0,
+                (it == 0 && lifted).then_some(Lifting {
+                    du_c: &w.du_c,
+                    force: &mut w.f_lift,
+                }),
                 &mut w.values,
                 &mut w.f_int,
             );
@@ -409,9 +432,20 @@ impl Model {
                 } else {
                     w.f_ext[i] - w.f_int[i]
                 };
+                if it == 0 && lifted {
+                    w.r[i] -= w.f_lift[i];
+                }
             }
             let residual = norm(&w.r);
-            let reference = f_ext_norm.max(norm(&w.f_int)).max(f64::MIN_POSITIVE);
+            let lift_norm = if it == 0 && lifted {
+                norm(&w.f_lift)
+            } else {
+                0.0
+            };
+            let reference = f_ext_norm
+                .max(norm(&w.f_int))
+                .max(lift_norm)
+                .max(f64::MIN_POSITIVE);
             let ratio = residual / reference;
             ratios.push(ratio);
             if it == 0 {
@@ -419,7 +453,10 @@ impl Model {
             }
             let step_norm = norm(&w.du_step);
             let converged = ratio <= settings.tolerance
-                && (it == 0 || increment <= settings.displacement_tolerance * step_norm);
+                && ((it == 0 && !lifted)
+                    || (it > 0
+                        && (ratio <= NEGLIGIBLE_RESIDUAL * settings.tolerance
+                            || increment <= settings.displacement_tolerance * step_norm)));
             if converged {
                 record("converged", residual, ratio);
                 return Ok(Attempt::Converged {
@@ -478,6 +515,9 @@ impl Model {
             }
             for i in 0..w.du.len() {
                 w.u_trial[i] += w.du[i];
+                if it == 0 {
+                    w.u_trial[i] += w.du_c[i];
+                }
             }
             increment = norm(&w.du);
         }
