@@ -14,7 +14,9 @@ use fexdem::fem::solver::{IterationRecord, Model, StepSettings};
 use fexdem::fem::FemError;
 
 /// A 1 m cube of hex8 elements on a rough fixed base, compressed by a rough
-/// top platen by `shortening` (m): heterogeneous plastic flow.
+/// top platen by `shortening` (m): heterogeneous plastic flow. Drucker–Prager
+/// φ = 30°, dilatancy ψ (non-associative for ψ < φ: LU solves), c = 10 kPa,
+/// H = 100 kPa.
 fn compressed_block(shortening: f64, dilatancy_deg: f64) -> Model {
     let mesh = box_mesh(ElementKind::Hex8, [0.0; 3], [1.0; 3], [3, 3, 3]);
     let mut loads = LoadCase::default();
@@ -28,7 +30,12 @@ fn compressed_block(shortening: f64, dilatancy_deg: f64) -> Model {
     loads.fix(&top, 2, Ramp::Linear(-shortening));
     Model::new(mesh, loads, Integration::Full, move |_, _| {
         Ok(Box::new(DruckerPrager::from_mohr_coulomb(
-            1.0e7, 0.3, 30.0, 10.0, 1.0e4, 1.0e5,
+            1.0e7,
+            0.3,
+            30.0,
+            dilatancy_deg,
+            1.0e4,
+            1.0e5,
         )) as Box<dyn MaterialPoint>)
     })
     .unwrap()
