@@ -463,3 +463,56 @@ print(repr(sum(v.GetValue(i) for i in range(v.GetNumberOfTuples()))))
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+fn column(ld: &str, name: &str) -> Vec<f64> {
+    let header: Vec<&str> = ld.lines().next().unwrap().split(',').collect();
+    let k = header
+        .iter()
+        .position(|h| *h == name)
+        .unwrap_or_else(|| panic!("no column {name}"));
+    ld.lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(k).unwrap().parse().unwrap())
+        .collect()
+}
+
+/// The shipped example problems run to the end; with a hardening soil the
+/// force on the loaded boundary grows monotonically with its displacement.
+#[test]
+fn shipped_example_problems_run_with_monotone_load_displacement_curves() {
+    let options = RunOptions {
+        write_vtk: false,
+        verbose: false,
+    };
+    for (file, group) in [
+        ("column_triaxial.toml", "top"),
+        ("footing_strip.toml", "footing"),
+    ] {
+        let out = scratch(file);
+        let summary = run_problem(&meshes().join(file), &out, &options).unwrap();
+        assert_eq!(summary.final_time, 1.0);
+        let ld = std::fs::read_to_string(out.join("load_displacement.csv")).unwrap();
+        let (uz, fz) = (
+            column(&ld, &format!("{group}_uz")),
+            column(&ld, &format!("{group}_fz")),
+        );
+        println!(
+            "{file}: {} steps, {} iterations, {} cuts; {group} uz {:?}\n  fz {:?}",
+            summary.steps.len(),
+            summary.total_iterations,
+            summary.total_cuts,
+            uz,
+            fz
+        );
+        // loading phase: displacement downwards, the body pushes back harder
+        let moving: Vec<usize> = (1..uz.len()).filter(|&i| uz[i] < uz[i - 1]).collect();
+        assert!(moving.len() >= 5);
+        for &i in &moving {
+            assert!(
+                fz[i] < fz[i - 1],
+                "{file}: force must grow in compression at step {i}"
+            );
+        }
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}

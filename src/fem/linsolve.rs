@@ -15,12 +15,19 @@ use faer::{MatMut, Side};
 
 use super::assembly::Pattern;
 
+/// Above this many dofs `Auto` tries conjugate gradients first for
+/// symmetric tangents (3D sparse Cholesky fill grows fast: at 108k hex8
+/// dofs one factorisation took 54–76 s and 2.2 GB on this 2-core machine,
+/// CG 14 s and 0.25 GB) and falls back to the direct solver if CG stalls.
+pub const AUTO_CG_DOFS: usize = 50_000;
+
 /// Which linear solver to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LinearSolverKind {
-    /// Direct (Cholesky / LU); conjugate gradient if the factorisation runs
-    /// out of memory.
+    /// Direct (Cholesky / LU) up to [`AUTO_CG_DOFS`] dofs; above, conjugate
+    /// gradients first for symmetric tangents; CG also if a Cholesky
+    /// factorisation runs out of memory.
     #[default]
     Auto,
     /// Always direct.
@@ -85,6 +92,13 @@ impl LinearSolver {
         let mat = SparseColMatRef::new(sym, values);
         if symmetric && self.kind == LinearSolverKind::Cg {
             return self.cg(pattern, values, rhs, x).map(|_| SolveMethod::Cg);
+        }
+        if symmetric
+            && self.kind == LinearSolverKind::Auto
+            && n > AUTO_CG_DOFS
+            && self.cg(pattern, values, rhs, x).is_ok()
+        {
+            return Ok(SolveMethod::Cg);
         }
         x.copy_from_slice(rhs);
         if symmetric {
