@@ -123,6 +123,9 @@ impl MaterialPoint for IncrementLimited {
     fn checkpoint(&self) -> serde_json::Value {
         self.inner.checkpoint()
     }
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), MaterialError> {
+        self.inner.restore(state)
+    }
     fn stress(&self) -> Voigt {
         self.inner.stress()
     }
@@ -200,4 +203,57 @@ fn too_many_cuts_is_a_non_convergence_error_with_exit_code_3() {
     assert!(matches!(err, FemError::NonConvergence(_)));
     assert_eq!(err.exit_code(), 3);
     assert!(model.time < 1.0, "no unconverged step may be committed");
+}
+
+/// Checkpoint after 2 of 4 load steps, restore into a freshly built model
+/// and finish: the displacements are bit-identical to an uninterrupted run
+/// (restoring the in-memory checkpoint; through JSON text also, when
+/// serde_json parses floats exactly).
+#[test]
+fn restart_from_checkpoint_continues_bit_identically() {
+    let settings = StepSettings {
+        count: 4,
+        ..StepSettings::default()
+    };
+    let mut straight = compressed_block(0.02, 10.0);
+    straight
+        .run(&settings, &mut |_, _| Ok(()), &mut |_| {})
+        .unwrap();
+
+    let mut first = compressed_block(0.02, 10.0);
+    let half = StepSettings {
+        stop_after_step: Some(2),
+        ..settings.clone()
+    };
+    first.run(&half, &mut |_, _| Ok(()), &mut |_| {}).unwrap();
+    assert_eq!(first.steps_done, 2);
+    let state = first.checkpoint();
+    let text = serde_json::to_string(&state).unwrap();
+
+    for (how, restored) in [
+        ("value", state),
+        ("text", serde_json::from_str(&text).unwrap()),
+    ] {
+        let mut second = compressed_block(0.02, 10.0);
+        second.restore(&restored).unwrap();
+        let summary = second
+            .run(&settings, &mut |_, _| Ok(()), &mut |_| {})
+            .unwrap();
+        assert_eq!(summary.steps.len(), 2);
+        assert_eq!(second.time, 1.0);
+        let diff = second
+            .u
+            .iter()
+            .zip(&straight.u)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("restart via {how}: max |u - u_straight| = {diff:e}");
+        if how == "value" {
+            assert!(second
+                .u
+                .iter()
+                .zip(&straight.u)
+                .all(|(a, b)| a.to_bits() == b.to_bits()));
+        }
+    }
 }

@@ -35,6 +35,9 @@ pub trait MaterialPoint: Send {
     fn revert(&mut self);
     /// The committed state, serialised (for checkpoint/restart).
     fn checkpoint(&self) -> serde_json::Value;
+    /// Set the committed state from a [`checkpoint`](Self::checkpoint) of
+    /// the same kind of material point (the trial state is reset to it).
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), MaterialError>;
     /// The committed stress (Pa).
     fn stress(&self) -> Voigt;
     /// Whether the tangent is symmetric (selects Cholesky rather than LU).
@@ -89,6 +92,12 @@ pub fn apply(d: &Tangent, x: &Voigt) -> Voigt {
     y
 }
 
+/// Read a 6-component Voigt array `key` from a checkpoint object.
+fn voigt_field(state: &serde_json::Value, key: &str) -> Result<Voigt, MaterialError> {
+    serde_json::from_value(state[key].clone())
+        .map_err(|e| MaterialError(format!("checkpoint: expected '{key}' as 6 numbers: {e}")))
+}
+
 /// Mean stress p = tr σ / 3 (tension positive).
 pub fn mean_stress(s: &Voigt) -> f64 {
     (s[0] + s[1] + s[2]) / 3.0
@@ -141,6 +150,11 @@ impl MaterialPoint for LinearElastic {
     }
     fn checkpoint(&self) -> serde_json::Value {
         serde_json::json!({ "stress": self.stress })
+    }
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), MaterialError> {
+        self.stress = voigt_field(state, "stress")?;
+        self.trial = self.stress;
+        Ok(())
     }
     fn stress(&self) -> Voigt {
         self.stress
@@ -343,6 +357,14 @@ impl MaterialPoint for DruckerPrager {
     fn checkpoint(&self) -> serde_json::Value {
         serde_json::json!({ "stress": self.stress, "plastic_strain": self.plastic_strain })
     }
+    fn restore(&mut self, state: &serde_json::Value) -> Result<(), MaterialError> {
+        self.stress = voigt_field(state, "stress")?;
+        self.plastic_strain = state["plastic_strain"].as_f64().ok_or_else(|| {
+            MaterialError("checkpoint: expected a number 'plastic_strain'".to_owned())
+        })?;
+        self.revert();
+        Ok(())
+    }
     fn stress(&self) -> Voigt {
         self.stress
     }
@@ -393,6 +415,22 @@ mod tests {
         check_tangent(&mut apex, [1e-2, 1e-2, 1e-2, 0.0, 0.0, 0.0]);
         let (s, _) = apex.trial(&[1e-2, 1e-2, 1e-2, 0.0, 0.0, 0.0]).unwrap();
         assert!(s[0] == s[1] && s[1] == s[2] && s[3] == 0.0);
+    }
+
+    /// A restored checkpoint answers the next strain increment bit for bit
+    /// like the original. (Through JSON *text*, exactness also needs
+    /// serde_json's `float_roundtrip` feature; its default parser may be
+    /// off by one ulp.)
+    #[test]
+    fn checkpoint_restore_round_trips_exactly() {
+        let mut a = DruckerPrager::from_mohr_coulomb(1e7, 0.3, 30.0, 10.0, 1e4, 1e5);
+        a.trial(&[-1e-3, 2e-3, 1e-4, 3e-3, -1e-3, 5e-4]).unwrap();
+        a.commit();
+        let mut b = DruckerPrager::from_mohr_coulomb(1e7, 0.3, 30.0, 10.0, 1e4, 1e5);
+        b.restore(&a.checkpoint()).unwrap();
+        let de = [1e-4, -2e-4, 3e-4, 0.0, 1e-4, 0.0];
+        assert_eq!(a.trial(&de).unwrap(), b.trial(&de).unwrap());
+        assert!(b.restore(&serde_json::json!({ "stress": [1.0] })).is_err());
     }
 
     /// After a plastic step the returned stress lies on the updated yield

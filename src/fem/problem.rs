@@ -208,6 +208,7 @@ impl StepsSpec {
             max_iterations: self.max_iterations,
             cuts: self.cuts,
             linear_solver: self.linear_solver,
+            stop_after_step: None,
         }
     }
 }

@@ -49,6 +49,9 @@ pub struct StepSettings {
     /// Halvings allowed within one load step.
     pub cuts: usize,
     pub linear_solver: LinearSolverKind,
+    /// Stop (successfully) after this load step, e.g. to checkpoint; a
+    /// restored model continues with the next one.
+    pub stop_after_step: Option<usize>,
 }
 
 impl Default for StepSettings {
@@ -60,6 +63,7 @@ impl Default for StepSettings {
             max_iterations: 15,
             cuts: 8,
             linear_solver: LinearSolverKind::Auto,
+            stop_after_step: None,
         }
     }
 }
@@ -142,6 +146,8 @@ pub struct Model {
     pub f_int: Vec<f64>,
     /// Committed pseudo-time.
     pub time: f64,
+    /// Load steps completed.
+    pub steps_done: usize,
     constrained: Vec<bool>,
     prescribed: Vec<(usize, Ramp)>,
     linear: LinearSolver,
@@ -231,6 +237,7 @@ impl Model {
             u: vec![0.0; n],
             f_int: vec![0.0; n],
             time: 0.0,
+            steps_done: 0,
             constrained,
             prescribed,
             linear: LinearSolver::new(LinearSolverKind::Auto),
@@ -241,6 +248,69 @@ impl Model {
     /// Number of Gauss points.
     pub fn gauss_point_count(&self) -> usize {
         self.states.iter().map(|s| s.materials.len()).sum()
+    }
+
+    /// The committed state (time, displacements, internal forces, every
+    /// material point) for checkpoint/restart.
+    pub fn checkpoint(&self) -> serde_json::Value {
+        let materials: Vec<serde_json::Value> = self
+            .states
+            .iter()
+            .flat_map(|s| s.materials.iter().map(|m| m.checkpoint()))
+            .collect();
+        serde_json::json!({
+            "time": self.time,
+            "steps_done": self.steps_done,
+            "u": self.u,
+            "f_int": self.f_int,
+            "materials": materials,
+        })
+    }
+
+    /// Restore a [`checkpoint`](Self::checkpoint) of the same model.
+    pub fn restore(&mut self, state: &serde_json::Value) -> Result<(), FemError> {
+        let bad = |what: &str| FemError::BadInput(format!("checkpoint: expected {what}"));
+        let n = self.u.len();
+        let vector = |key: &str| -> Result<Vec<f64>, FemError> {
+            let v: Vec<f64> = serde_json::from_value(state[key].clone())
+                .map_err(|_| bad(&format!("'{key}' as an array of numbers")))?;
+            if v.len() == n {
+                Ok(v)
+            } else {
+                Err(bad(&format!("'{key}' with {n} entries, found {}", v.len())))
+            }
+        };
+        let u = vector("u")?;
+        let f_int = vector("f_int")?;
+        let time = state["time"]
+            .as_f64()
+            .ok_or_else(|| bad("a number 'time'"))?;
+        let steps_done = state["steps_done"]
+            .as_u64()
+            .ok_or_else(|| bad("an integer 'steps_done'"))? as usize;
+        let materials = state["materials"]
+            .as_array()
+            .ok_or_else(|| bad("an array 'materials'"))?;
+        if materials.len() != self.gauss_point_count() {
+            return Err(bad(&format!(
+                "{} material states, found {}",
+                self.gauss_point_count(),
+                materials.len()
+            )));
+        }
+        let mut k = 0;
+        for st in &mut self.states {
+            for m in &mut st.materials {
+                m.restore(&materials[k])
+                    .map_err(|e| bad(&format!("a valid state of material point {k}: {e}")))?;
+                k += 1;
+            }
+        }
+        self.u = u;
+        self.f_int = f_int;
+        self.time = time;
+        self.steps_done = steps_done;
+        Ok(())
     }
 
     /// Whether a dof is prescribed.
@@ -263,13 +333,17 @@ impl Model {
         }
         self.linear.kind = settings.linear_solver;
         let mut steps = Vec::with_capacity(settings.count);
-        let base_dt = (1.0 - self.time) / settings.count as f64;
-        let t0 = self.time;
-        for s in 0..settings.count {
+        // step s ends at t = (s+1)/count: the same numbers after a restart
+        let base_dt = 1.0 / settings.count as f64;
+        let last = settings
+            .stop_after_step
+            .unwrap_or(settings.count)
+            .min(settings.count);
+        for s in self.steps_done..last {
             let target = if s + 1 == settings.count {
                 1.0
             } else {
-                t0 + (s + 1) as f64 * base_dt
+                (s + 1) as f64 / settings.count as f64
             };
             let mut dt = base_dt;
             let (mut cuts, mut iterations, mut attempt) = (0usize, 0usize, 0usize);
@@ -317,6 +391,7 @@ impl Model {
                 cuts,
                 residual_ratios: ratios,
             };
+            self.steps_done = s + 1;
             on_step(self, &rec)?;
             steps.push(rec);
         }
