@@ -285,3 +285,27 @@ pub fn body_load<'r>(
     }
     Ok(f)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A number ramps linearly from 0; a table interpolates linearly between
+    /// its rows and is constant beyond them.
+    #[test]
+    fn ramps_interpolate_their_tables() {
+        assert_eq!(Ramp::Linear(-0.02).at(0.5), -0.01);
+        let r = Ramp::Table {
+            table: vec![[0.0, 0.0], [0.2, 1.0e5], [1.0, 1.0e5]],
+        };
+        assert_eq!(r.at(0.1), 0.5e5);
+        assert_eq!(r.at(0.6), 1.0e5);
+        assert_eq!(r.at(2.0), 1.0e5);
+        assert!(Ramp::Table {
+            table: vec![[0.5, 0.0], [0.5, 1.0]]
+        }
+        .validate("k")
+        .is_err());
+        assert!(Ramp::Table { table: vec![] }.validate("k").is_err());
+    }
+}
