@@ -26,7 +26,15 @@
 //! cutting) ; `material` holds the trait and the classical laws; `problem`
 //! reads the TOML problem file; `output` writes CSV and VTK.
 //!
-//! Entry point for the CLI: [`run_problem`].
+//! Entry points:
+//! * CLI: [`run_problem`] (classical materials) or
+//!   [`driver::run_problem_with`] with a [`driver::MaterialFactory`] that
+//!   builds DEM RVEs for `model = "rve"`; map errors with
+//!   [`FemError::exit_code`].
+//! * Library: [`Problem::load`] → [`driver::build_model`] →
+//!   [`solver::Model::run`]; or build a [`solver::Model`] from a [`Mesh`]
+//!   (read or [`generate`]d), a [`boundary::LoadCase`] and a material
+//!   closure. [`solver::Model::checkpoint`] / `restore` give restarts.
 
 // Index loops over small fixed-size arrays (Voigt components, element
 // nodes, space dimensions) read like the formulas they implement.
