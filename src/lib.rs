@@ -8,5 +8,6 @@ pub mod cli;
 pub mod config;
 pub mod dem;
 pub mod error;
+pub mod fem;
 pub mod io;
 pub mod stress;
