@@ -1,6 +1,7 @@
 //! Subcommands, one file each.
 
 pub mod bench;
+pub mod couple;
 pub mod rve;
 pub mod stress;
 
@@ -22,6 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Run one DEM RVE (deposition, compression, impact, ...) and report its stress.
     Rve(rve::RveArgs),
+    /// Solve a finite-element boundary-value problem (embedded default without a file).
+    Couple(couple::CoupleArgs),
     /// All stress formulas of a saved state.json (optionally of a sub-region).
     Stress(stress::StressArgs),
     /// Time the DEM engine on a settled dense packing (particle-steps/s/core).
@@ -32,6 +35,7 @@ pub enum Command {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Rve(args) => rve::run(&args),
+        Command::Couple(args) => couple::run(&args),
         Command::Stress(args) => stress::run(&args),
         Command::Bench(args) => bench::run(&args),
     }
