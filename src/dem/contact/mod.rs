@@ -43,7 +43,8 @@ pub struct PairResult {
 /// Per-pair contact state, parallel to the neighbour list.
 #[derive(Clone, Debug, Default)]
 pub struct PairContacts {
-    /// Tangential displacement history ξ (m), zero when not touching.
+    /// Tangential history: the elastic tangential force F_s on i (N), zero
+    /// when not touching (see `hertz_mindlin`).
     pub history: Vec<Vector3<f64>>,
     /// Last step's contact normal of the pair (i → j), the warm start of the
     /// ellipsoid narrow phase; zero when not touching (or sphere–sphere).
