@@ -200,8 +200,10 @@ impl Particles {
         r * nalgebra::Matrix3::from_diagonal(&self.inertia[i]) * r.transpose()
     }
 
-    /// Angular momentum about the centroid `J ω` (kg m²/s) at the stored
-    /// angular velocity, J at the stored orientation.
+    /// Angular momentum about the centroid `J(q) ω` (kg m²/s) at the stored
+    /// orientation and angular velocity (a diagnostic: after a step these are
+    /// q_n and ω_{n+1/2}; the quantity the rigid-body kick conserves exactly
+    /// is `J(q_{n+1/2}) ω_{n+1/2}`, see `integrate`).
     pub fn angular_momentum(&self, i: usize) -> Vector3<f64> {
         if self.is_sphere(i) {
             return self.angular_velocity[i] * self.inertia[i].x;
