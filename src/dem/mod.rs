@@ -1,4 +1,4 @@
-//! The discrete-element RVE engine: spheres (and soon tri-axial ellipsoids)
+//! The discrete-element RVE engine: spheres and tri-axial ellipsoids
 //! with Hertz–Mindlin contacts, walls and loads, central-difference time
 //! integration. Knows nothing of FEM.
 
