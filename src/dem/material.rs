@@ -75,23 +75,18 @@ pub fn effective_shear(a: &Material, b: &Material) -> f64 {
 
 impl PairLaw {
     /// The law between materials `a` and `b` with the given friction and
-    /// normal damping. There is no tangential viscous damping
-    /// (`tangential_damping_ratio = 0`): friction and the normal damping
-    /// dissipate. With `c_t = 2ξ sqrt(m* k_t)` the explicit damping force
-    /// (it uses the half-step velocity) over-damps the *rotation* of a small
-    /// sphere, whose moment of inertia 2/5 m r² is tiny next to m* r²: with
-    /// five or six contacts the per-step damping rate Σ c_t r² Δt / I exceeds
-    /// the forward-Euler limit 2 at 100 kPa, and the spins oscillate with
-    /// growing amplitude. Measured on `rve/isotropic.toml`: with ξ_t = ξ_n
-    /// the unbalanced force ratio stays at ~5e-2 at 100 kPa, with ξ_t = 0 it
-    /// falls to 4e-7.
+    /// damping; the tangential damping uses the same ratio as the normal one
+    /// (with the tangential effective mass and the stability limit of
+    /// `hertz_mindlin`). Without it the tangential spring modes of a sphere
+    /// sitting in a pocket (rocking with stuck contacts) are not damped at
+    /// all and small beds never come to rest.
     pub fn new(a: &Material, b: &Material, friction: f64, damping: Damping) -> PairLaw {
         PairLaw {
             effective_young: effective_young(a, b),
             effective_shear: effective_shear(a, b),
             friction,
             normal_damping_ratio: damping.ratio(),
-            tangential_damping_ratio: 0.0,
+            tangential_damping_ratio: damping.ratio(),
         }
     }
 }

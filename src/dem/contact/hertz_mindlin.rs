@@ -19,7 +19,9 @@
 //!   length), then `F_s += k_t v_t Δt` with `v_t` the tangential part of the
 //!   relative velocity (so `dF_s = k_t dξ`, ξ the tangential displacement of
 //!   B relative to A). Force on A: `F_t = F_s + c_t v_t`,
-//!   `c_t = 2 ξ_t sqrt(m* k_t)`.
+//!   `c_t = 2 ξ_t sqrt(m_t k_t)` with the tangential effective mass
+//!   `m_t = (2/7) m*` (spin included), limited for explicit stability (see
+//!   [`MAX_TANGENTIAL_DAMPING_RATE`]).
 //!
 //!   Why incremental: the "total" form `F_t = k_t(δ) ξ` (LAMMPS' plain
 //!   `mindlin`) is not a conservative force field — a contact that carries a
@@ -39,6 +41,21 @@
 
 use super::super::material::PairLaw;
 use nalgebra::Vector3;
+
+/// Effective mass of the tangential (sliding–rolling) mode of a contact
+/// relative to m*: for two solid spheres `1/m_t = Σ (1/m + r²/I) = 3.5/m*`,
+/// so `m_t = (2/7) m*`.
+pub const TANGENTIAL_MASS_FRACTION: f64 = 2.0 / 7.0;
+
+/// Largest tangential damping rate `c_t Δt / m_t` of one contact. The
+/// damping force uses the half-step velocity (it is explicit), which is
+/// unstable when a body's total damping rate exceeds 2: a small sphere
+/// with six stiff contacts (100 kPa) reaches that with `c_t = 2ξ sqrt(m_t k_t)`
+/// alone, its spin then oscillates with growing amplitude and the packing
+/// never comes to rest. With at most 0.3 per contact, even twelve contacts
+/// stay below the limit; soft contacts (ω_t Δt < 0.18 at ξ = 0.85) are not
+/// affected.
+pub const MAX_TANGENTIAL_DAMPING_RATE: f64 = 0.3;
 
 /// Geometry and kinematics of one contact at the force instant.
 #[derive(Clone, Copy, Debug)]
@@ -90,8 +107,10 @@ pub fn hertz_mindlin(
     let tangential_stiffness = 8.0 * law.effective_shear * contact_radius;
     rotate_into_tangent_plane(spring, &n);
     *spring += tangential_velocity * (tangential_stiffness * dt);
+    let tangential_mass = TANGENTIAL_MASS_FRACTION * kin.mass_effective;
     let tangential_damping =
-        2.0 * law.tangential_damping_ratio * (kin.mass_effective * tangential_stiffness).sqrt();
+        (2.0 * law.tangential_damping_ratio * (tangential_mass * tangential_stiffness).sqrt())
+            .min(MAX_TANGENTIAL_DAMPING_RATE * tangential_mass / dt);
     let mut tangential = *spring + tangential_velocity * tangential_damping;
     let limit = law.friction * normal_force;
     let magnitude = tangential.norm();
