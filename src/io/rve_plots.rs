@@ -31,18 +31,7 @@ pub struct FormulaHistory {
     pub rai: Vec<(f64, f64)>,
 }
 
-/// Component order of the history columns: (suffix, row, column) of σ.
-const COMPONENTS: [(&str, usize, usize); 9] = [
-    ("xx", 0, 0),
-    ("yy", 1, 1),
-    ("zz", 2, 2),
-    ("xy", 0, 1),
-    ("yz", 1, 2),
-    ("zx", 2, 0),
-    ("yx", 1, 0),
-    ("zy", 2, 1),
-    ("xz", 0, 2),
-];
+use crate::stress::report::COMPONENTS;
 
 /// The curves of every formula whose nine components are in `table`.
 /// `path` only names the file in errors (a missing `time` column).

@@ -176,7 +176,7 @@ pub fn evaluate_checked(input: &StressInput) -> Result<StressReport, InputError>
 
 /// Component suffixes of the `history.csv` tensor columns, with their
 /// (row, column) in σ.
-const COMPONENTS: [(&str, usize, usize); 9] = [
+pub const COMPONENTS: [(&str, usize, usize); 9] = [
     ("xx", 0, 0),
     ("yy", 1, 1),
     ("zz", 2, 2),
