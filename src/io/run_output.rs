@@ -46,7 +46,7 @@ pub fn particles_csv(system: &DemSystem) -> String {
             x.x,
             x.y,
             x.z,
-            p.radius[i],
+            p.csv_radius(i),
             s.x,
             s.y,
             s.z,
@@ -78,7 +78,6 @@ pub const CONTACT_HISTORY_HEADER: [&str; 13] = [
 
 /// Append one `contact_history.csv` row per active contact now (force on a).
 pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()> {
-    let p = &system.particles;
     let mut row = |a: usize, b: &str, r: &PairResult, point: Vector3<f64>| -> Result<()> {
         let numbers = [
             r.overlap,
@@ -106,22 +105,14 @@ pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()>
                 system.neighbours.pair_i[k] as usize,
                 system.neighbours.pair_j[k] as usize,
             );
-            let n = (p.position[b] - p.position[a]).normalize();
-            row(
-                a,
-                &b.to_string(),
-                r,
-                p.position[a] + n * (p.radius[a] - 0.5 * r.overlap),
-            )?;
+            row(a, &b.to_string(), r, r.point)?;
         }
     }
     let n_walls = system.walls.len();
     for (slot, r) in system.wall_results.iter().enumerate() {
         if r.overlap > 0.0 {
             let (i, w) = (slot / n_walls, slot % n_walls);
-            let wall = &system.walls[w];
-            let point = p.position[i] - wall.normal * wall.signed_distance(&p.position[i]);
-            row(i, &format!("wall:{w}"), r, point)?;
+            row(i, &format!("wall:{w}"), r, r.point)?;
         }
     }
     Ok(())

@@ -60,11 +60,12 @@ fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
         .map(|c| c as i32)
         .collect();
     let id: Vec<i64> = (0..n as i64).collect();
+    let radius: Vec<f64> = (0..n).map(|i| p.csv_radius(i)).collect();
     write_particles_vtp(
         path,
         &ParticleFrame {
             position: &p.position,
-            radius: &p.radius,
+            radius: &radius,
             semi_axes: &p.semi_axes,
             rotation: &rotation,
             velocity: &velocity,
