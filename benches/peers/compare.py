@@ -1,0 +1,217 @@
+#!/usr/bin/env python3
+"""Collect the results of benches/peers/run.sh and print the side-by-side table.
+
+For each N it reads, in OUT/N/:
+  fexdem_bench.json     `fexdem bench --input packing.csv --threads 1 --json`
+  lammps_time.log       LAMMPS timing run (its "Loop time of ..." line)
+  lammps_time.dump      LAMMPS final x y z radius of the timing run
+  fexdem_probe/history.csv, lammps_probe.log   the physics probes (optional):
+                        kinetic energy and floor force every few steps.
+
+Coordination of a LAMMPS run = 2 (number of pairs with |x_i - x_j| < r_i + r_j)
+/ N from its final positions (the definition of fexdem's `coordination`,
+particle-particle contacts only; `compute contact/atom` is unreliable in this
+LAMMPS build, see shared/PEERS.md).
+
+usage: compare.py OUT N [N ...]   (writes OUT/results.json, prints Markdown)
+"""
+
+import json
+import math
+import os
+import re
+import sys
+
+
+def read_dump(path):
+    """(x, y, z, r) of each atom of a LAMMPS `write_dump custom ... x y z radius`."""
+    with open(path) as f:
+        lines = f.read().splitlines()
+    start = next(k for k, line in enumerate(lines) if line.startswith("ITEM: ATOMS"))
+    columns = lines[start].split()[2:]
+    ix, iy, iz, ir = (columns.index(c) for c in ("x", "y", "z", "radius"))
+    atoms = []
+    for line in lines[start + 1:]:
+        v = line.split()
+        if v:
+            atoms.append((float(v[ix]), float(v[iy]), float(v[iz]), float(v[ir])))
+    return atoms
+
+
+def coordination(atoms):
+    """2 × (touching pairs) / N, by a cell grid of side 2 r_max (O(N))."""
+    r_max = max(a[3] for a in atoms)
+    side = 2.0 * r_max
+    cells = {}
+    for k, (x, y, z, r) in enumerate(atoms):
+        cells.setdefault((math.floor(x / side), math.floor(y / side), math.floor(z / side)), []).append(k)
+    touching = 0
+    for (cx, cy, cz), members in cells.items():
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                for dz in (-1, 0, 1):
+                    other = cells.get((cx + dx, cy + dy, cz + dz))
+                    if other is None:
+                        continue
+                    for i in members:
+                        xi, yi, zi, ri = atoms[i]
+                        for j in other:
+                            if j <= i:
+                                continue
+                            xj, yj, zj, rj = atoms[j]
+                            d2 = (xi - xj) ** 2 + (yi - yj) ** 2 + (zi - zj) ** 2
+                            if d2 < (ri + rj) ** 2:
+                                touching += 1
+    return 2.0 * touching / len(atoms)
+
+
+def lammps_loop(path):
+    """(loop time s, steps, atoms) of the last 'Loop time of' line of a LAMMPS log."""
+    pattern = re.compile(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
+    found = None
+    with open(path) as f:
+        for line in f:
+            m = pattern.search(line)
+            if m:
+                found = (float(m.group(1)), int(m.group(3)), int(m.group(4)))
+                if int(m.group(2)) != 1:
+                    sys.exit(f"{path}: LAMMPS ran on {m.group(2)} procs, expected 1")
+    if found is None:
+        sys.exit(f"{path}: no 'Loop time of' line (did LAMMPS fail?)")
+    return found
+
+
+def lammps_thermo(path):
+    """{step: {column: value}} of the thermo table of a LAMMPS log."""
+    rows, header = {}, None
+    with open(path) as f:
+        for line in f:
+            words = line.split()
+            if words[:1] == ["Step"]:
+                header = words
+                continue
+            if header and len(words) == len(header):
+                try:
+                    values = [float(w) for w in words]
+                except ValueError:
+                    header = None
+                    continue
+                rows[int(values[0])] = dict(zip(header, values))
+            elif header and words[:2] == ["Loop", "time"]:
+                header = None
+    return rows
+
+
+def fexdem_history(path):
+    """{step: {column: value}} of a fexdem rve history.csv."""
+    rows = {}
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+        for line in f:
+            values = [float(v) for v in line.strip().split(",")]
+            rows[int(values[0])] = dict(zip(header, values))
+    return rows
+
+
+def relative(a, b):
+    """|a - b| / |b| (None when b is 0)."""
+    return abs(a - b) / abs(b) if b != 0 else None
+
+
+def probe(directory):
+    """Kinetic energy and floor force of both probes at their common steps."""
+    fex_path = os.path.join(directory, "fexdem_probe", "history.csv")
+    lmp_path = os.path.join(directory, "lammps_probe.log")
+    if not (os.path.exists(fex_path) and os.path.exists(lmp_path)):
+        return None
+    fex, lmp = fexdem_history(fex_path), lammps_thermo(lmp_path)
+    steps = sorted(s for s in set(fex) & set(lmp) if s > 0)
+    if not steps:
+        return None
+    series = []
+    for s in steps:
+        # fexdem reports the force on the wall, LAMMPS the force on the grains.
+        series.append({
+            "step": s,
+            "ke_fexdem": fex[s]["kinetic_energy"], "ke_lammps": lmp[s]["v_ke"],
+            "floor_fexdem": -fex[s]["wall0_fz"], "floor_lammps": lmp[s]["c_floorf[3]"],
+            "coordination_fexdem": fex[s]["coordination"],
+        })
+    last = series[-1]
+    return {
+        "series": series,
+        "final_step": last["step"],
+        "ke_rel_diff": relative(last["ke_fexdem"], last["ke_lammps"]),
+        "floor_rel_diff": relative(last["floor_fexdem"], last["floor_lammps"]),
+        "floor_max_rel_diff": max(relative(r["floor_fexdem"], r["floor_lammps"]) or 0.0 for r in series),
+    }
+
+
+def one_size(out, n):
+    directory = os.path.join(out, str(n))
+    with open(os.path.join(directory, "fexdem_bench.json")) as f:
+        fex = json.load(f)
+    result = {
+        "n": fex["n"], "steps": fex["steps"],
+        "fexdem_wall_s": fex["wall_s"], "fexdem_rate": fex["particle_steps_per_second_per_core"],
+        "fexdem_threads": fex["threads"], "fexdem_coordination": fex["coordination"],
+    }
+    log = os.path.join(directory, "lammps_time.log")
+    if os.path.exists(log):
+        loop, steps, atoms = lammps_loop(log)
+        if atoms != fex["n"]:
+            sys.exit(f"{log}: LAMMPS has {atoms} atoms, fexdem {fex['n']}")
+        result.update({
+            "lammps_wall_s": loop, "lammps_steps": steps, "lammps_rate": atoms * steps / loop,
+            "lammps_coordination": coordination(read_dump(os.path.join(directory, "lammps_time.dump"))),
+        })
+        result["ratio"] = result["fexdem_rate"] / result["lammps_rate"]
+    result["probe"] = probe(directory)
+    return result
+
+
+def fmt(value, spec):
+    return "—" if value is None else format(value, spec)
+
+
+def main():
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    out, sizes = sys.argv[1], [int(n) for n in sys.argv[2:]]
+    results = [one_size(out, n) for n in sizes]
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump(results, f, indent=1)
+    print("| N | steps | fexdem wall (s) | LAMMPS wall (s) | fexdem M p-steps/s/core | "
+          "LAMMPS M p-steps/s/core | fexdem/LAMMPS | Z fexdem | Z LAMMPS |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for r in results:
+        rate = r.get("lammps_rate")
+        print(f"| {r['n']} | {r['steps']} | {r['fexdem_wall_s']:.3f} | {fmt(r.get('lammps_wall_s'), '.3f')} | "
+              f"{r['fexdem_rate'] / 1e6:.3f} | {fmt(rate and rate / 1e6, '.3f')} | {fmt(r.get('ratio'), '.2f')} | "
+              f"{r['fexdem_coordination']:.3f} | {fmt(r.get('lammps_coordination'), '.3f')} |")
+    probes = [r for r in results if r["probe"]]
+    if probes:
+        print()
+        print("Physics probe (same packing, same steps; fexdem `rve` history vs LAMMPS thermo):")
+        print()
+        print("| N | step | KE fexdem (J) | KE LAMMPS (J) | rel. diff | floor force fexdem (N) | "
+              "floor force LAMMPS (N) | rel. diff | max rel. diff over run |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in probes:
+            p = r["probe"]
+            last = p["series"][-1]
+            print(f"| {r['n']} | {p['final_step']} | {last['ke_fexdem']:.4e} | {last['ke_lammps']:.4e} | "
+                  f"{fmt(p['ke_rel_diff'], '.1%')} | {last['floor_fexdem']:.4e} | {last['floor_lammps']:.4e} | "
+                  f"{fmt(p['floor_rel_diff'], '.2%')} | {p['floor_max_rel_diff']:.2%} |")
+    first, last = results[0], results[-1]
+    if len(results) > 1:
+        growth = first["fexdem_rate"] / last["fexdem_rate"]
+        line = f"Cost per particle-step, N = {first['n']} → {last['n']}: fexdem ×{growth:.2f}"
+        if first.get("lammps_rate") and last.get("lammps_rate"):
+            line += f", LAMMPS ×{first['lammps_rate'] / last['lammps_rate']:.2f}"
+        print()
+        print(line)
+
+
+if __name__ == "__main__":
+    main()

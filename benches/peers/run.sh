@@ -1,0 +1,121 @@
+#!/usr/bin/env bash
+# Side-by-side benchmark of fexdem against LAMMPS (pair_style granular) on the
+# same settled packings, one core each. See benches/peers/README.md.
+#
+#   benches/peers/run.sh [--sizes "1000 8000 30000"] [--steps 2000] [--with-100k]
+#                        [--out DIR] [--fexdem PATH] [--no-install] [--no-probe]
+#                        [--fresh-packings]
+#
+#   --sizes        particle counts (default "1000 8000 30000")
+#   --steps        timed steps S of every run (default 2000)
+#   --with-100k    also time fexdem alone on 100,000 spheres (LAMMPS skipped there)
+#   --out          results directory (default benches/peers/out); packings are
+#                  cached there as packing_N.csv and reused unless --fresh-packings
+#   --fexdem       use this fexdem binary instead of `cargo build --release`
+#   --no-install   do not apt-get install lammps / liggghts
+#   --no-probe     skip the physics probes (kinetic energy and floor force over
+#                  time from `fexdem rve` and a second LAMMPS run)
+set -euo pipefail
+
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+root="$(cd "$here/../.." && pwd)"
+sizes="1000 8000 30000"
+steps=2000
+with_100k=0
+out="$here/out"
+fexdem=""
+install=1
+probe=1
+fresh=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --sizes) sizes="$2"; shift 2 ;;
+    --steps) steps="$2"; shift 2 ;;
+    --with-100k) with_100k=1; shift ;;
+    --out) out="$2"; shift 2 ;;
+    --fexdem) fexdem="$2"; shift 2 ;;
+    --no-install) install=0; shift ;;
+    --no-probe) probe=0; shift ;;
+    --fresh-packings) fresh=1; shift ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    *) echo "run.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
+  esac
+done
+probe_every=$(( steps / 10 > 0 ? steps / 10 : 1 ))
+
+# 1. Peer codes from Debian.
+if [ "$install" = 1 ]; then
+  sudo=""; [ "$(id -u)" = 0 ] || sudo="sudo"
+  if ! command -v lmp >/dev/null; then
+    $sudo apt-get update
+    $sudo apt-get install -y lammps python3
+  fi
+  if ! command -v liggghts >/dev/null; then
+    $sudo apt-get install -y liggghts || echo "run.sh: liggghts does not install here; skipping it" >&2
+  fi
+fi
+command -v lmp >/dev/null || { echo "run.sh: lmp (Debian package lammps) not found" >&2; exit 1; }
+command -v python3 >/dev/null || { echo "run.sh: python3 not found" >&2; exit 1; }
+
+# 2. fexdem.
+if [ -z "$fexdem" ]; then
+  (cd "$root" && cargo build --release)
+  fexdem="$root/target/release/fexdem"
+fi
+[ -x "$fexdem" ] || { echo "run.sh: no fexdem binary at $fexdem" >&2; exit 1; }
+fexdem="$(cd "$(dirname "$fexdem")" && pwd)/$(basename "$fexdem")"
+mkdir -p "$out"
+out="$(cd "$out" && pwd)"
+{
+  echo "date: $(date -u '+%Y-%m-%d %H:%M:%S UTC')"
+  echo "cpu: $(lscpu | sed -n 's/^Model name: *//p') ($(nproc) cores)"
+  echo "load: $(cut -d' ' -f1-3 /proc/loadavg)"
+  echo "lammps: $(dpkg-query -W -f '${Version}' lammps 2>/dev/null || echo unknown)"
+  echo "fexdem: $fexdem ($(cd "$root" && git rev-parse --short HEAD 2>/dev/null || echo unknown))"
+  echo "steps: $steps"
+} | tee "$out/machine.txt"
+
+# 3. Per size: packing, LAMMPS timing run, fexdem timing run, probes.
+export OMP_NUM_THREADS=1
+run_size() {
+  local n="$1" lammps="$2" dir="$out/$1"
+  local packing="$out/packing_$n.csv"
+  mkdir -p "$dir"
+  if [ "$fresh" = 1 ] || [ ! -s "$packing" ]; then
+    echo "== N = $n: settling a packing (fexdem bench --export) ..."
+    "$fexdem" bench --n "$n" --export "$packing" --steps 10 --json > "$dir/export.json"
+  fi
+  if [ "$lammps" = 1 ]; then
+    python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
+    echo "== N = $n: LAMMPS, $steps steps, 1 core"
+    (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_time.log -screen none \
+        -var data packing.data -var walls walls.lmp -var steps "$steps" \
+        -var thermo "$steps" -var dump lammps_time.dump -var probe 0)
+  fi
+  echo "== N = $n: fexdem, $steps steps, 1 thread"
+  "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench.json"
+  cat "$dir/fexdem_bench.json"
+  if [ "$probe" = 1 ] && [ "$lammps" = 1 ]; then
+    echo "== N = $n: physics probes (history every $probe_every steps)"
+    (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_probe.log -screen none \
+        -var data packing.data -var walls walls.lmp -var steps "$steps" \
+        -var thermo "$probe_every" -var dump lammps_probe.dump -var probe 1)
+    # fexdem's step counter counts moves: S + 1 steps end with forces at x_S.
+    python3 "$here/probe_config.py" "$packing" "$((steps + 1))" "$probe_every" "$dir/probe.toml"
+    rm -rf "$dir/fexdem_probe"
+    "$fexdem" rve "$dir/probe.toml" --out "$dir/fexdem_probe" --threads 1 --quiet
+  fi
+}
+
+all=""
+for n in $sizes; do
+  run_size "$n" 1
+  all="$all $n"
+done
+if [ "$with_100k" = 1 ]; then
+  run_size 100000 0
+  all="$all 100000"
+fi
+
+# 4. The table.
+python3 "$here/compare.py" "$out" $all | tee "$out/table.md"
