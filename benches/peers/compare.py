@@ -14,6 +14,7 @@ particle-particle contacts only; `compute contact/atom` is unreliable in this
 LAMMPS build, see shared/PEERS.md).
 
 usage: compare.py OUT N [N ...]   (writes OUT/results.json, prints Markdown)
+       compare.py --probe DIR [DIR ...]   (the probe time series of each DIR)
 """
 
 import json
@@ -66,16 +67,17 @@ def coordination(atoms):
 
 
 def lammps_loop(path):
-    """(loop time s, steps, atoms) of the last 'Loop time of' line of a LAMMPS log."""
+    """(loop time s, steps, atoms) of the first 'Loop time of' line with steps > 0
+    of a LAMMPS or LIGGGHTS log."""
     pattern = re.compile(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms")
     found = None
     with open(path) as f:
         for line in f:
             m = pattern.search(line)
-            if m:
+            if m and int(m.group(3)) > 0 and found is None:
                 found = (float(m.group(1)), int(m.group(3)), int(m.group(4)))
                 if int(m.group(2)) != 1:
-                    sys.exit(f"{path}: LAMMPS ran on {m.group(2)} procs, expected 1")
+                    sys.exit(f"{path}: ran on {m.group(2)} procs, expected 1")
     if found is None:
         sys.exit(f"{path}: no 'Loop time of' line (did LAMMPS fail?)")
     return found
@@ -156,16 +158,18 @@ def one_size(out, n):
         "fexdem_wall_s": fex["wall_s"], "fexdem_rate": fex["particle_steps_per_second_per_core"],
         "fexdem_threads": fex["threads"], "fexdem_coordination": fex["coordination"],
     }
-    log = os.path.join(directory, "lammps_time.log")
-    if os.path.exists(log):
+    for code in ("lammps", "liggghts"):
+        log = os.path.join(directory, f"{code}_time.log")
+        if not os.path.exists(log):
+            continue
         loop, steps, atoms = lammps_loop(log)
-        if atoms != fex["n"]:
-            sys.exit(f"{log}: LAMMPS has {atoms} atoms, fexdem {fex['n']}")
+        if atoms != fex["n"] or steps != fex["steps"]:
+            sys.exit(f"{log}: {atoms} atoms x {steps} steps, fexdem ran {fex['n']} x {fex['steps']}")
         result.update({
-            "lammps_wall_s": loop, "lammps_steps": steps, "lammps_rate": atoms * steps / loop,
-            "lammps_coordination": coordination(read_dump(os.path.join(directory, "lammps_time.dump"))),
+            f"{code}_wall_s": loop, f"{code}_rate": atoms * steps / loop,
+            f"{code}_coordination": coordination(read_dump(os.path.join(directory, f"{code}_time.dump"))),
         })
-        result["ratio"] = result["fexdem_rate"] / result["lammps_rate"]
+        result[f"ratio_{code}"] = result["fexdem_rate"] / result[f"{code}_rate"]
     result["probe"] = probe(directory)
     return result
 
@@ -174,21 +178,55 @@ def fmt(value, spec):
     return "—" if value is None else format(value, spec)
 
 
+def probe_series(directories):
+    """Print the probe time series (KE, floor force, coordination) of each directory."""
+    for directory in directories:
+        p = probe(directory)
+        if p is None:
+            sys.exit(f"{directory}: no fexdem_probe/history.csv and lammps_probe.log")
+        lammps_z = None
+        dump = os.path.join(directory, "lammps_probe.dump")
+        if os.path.exists(dump):
+            lammps_z = coordination(read_dump(dump))
+        print(f"{directory}:")
+        print()
+        print("| step | KE fexdem (J) | KE LAMMPS (J) | rel. diff | floor fexdem (N) | floor LAMMPS (N) | rel. diff | Z fexdem |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for r in p["series"]:
+            print(f"| {r['step']} | {r['ke_fexdem']:.4e} | {r['ke_lammps']:.4e} | "
+                  f"{fmt(relative(r['ke_fexdem'], r['ke_lammps']), '.1%')} | {r['floor_fexdem']:.4e} | "
+                  f"{r['floor_lammps']:.4e} | {fmt(relative(r['floor_fexdem'], r['floor_lammps']), '.2%')} | "
+                  f"{r['coordination_fexdem']:.3f} |")
+        print()
+        if lammps_z is not None:
+            print(f"Final coordination: fexdem {p['series'][-1]['coordination_fexdem']:.3f}, LAMMPS {lammps_z:.3f}")
+            print()
+
+
 def main():
+    if len(sys.argv) >= 3 and sys.argv[1] == "--probe":
+        probe_series(sys.argv[2:])
+        return
     if len(sys.argv) < 3:
         sys.exit(__doc__)
     out, sizes = sys.argv[1], [int(n) for n in sys.argv[2:]]
     results = [one_size(out, n) for n in sizes]
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
-    print("| N | steps | fexdem wall (s) | LAMMPS wall (s) | fexdem M p-steps/s/core | "
-          "LAMMPS M p-steps/s/core | fexdem/LAMMPS | Z fexdem | Z LAMMPS |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    print("Wall time (s) of the timed steps; rates in millions of particle-steps per second per core;")
+    print("Z = mean coordination (particle-particle contacts) at the end of each run.")
+    print()
+    print("| N | steps | wall fexdem | wall LAMMPS | wall LIGGGHTS | rate fexdem | rate LAMMPS | "
+          "rate LIGGGHTS | fexdem/LAMMPS | fexdem/LIGGGHTS | Z fexdem | Z LAMMPS | Z LIGGGHTS |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in results:
-        rate = r.get("lammps_rate")
+        mega = lambda key: r.get(key) and r[key] / 1e6  # noqa: E731
         print(f"| {r['n']} | {r['steps']} | {r['fexdem_wall_s']:.3f} | {fmt(r.get('lammps_wall_s'), '.3f')} | "
-              f"{r['fexdem_rate'] / 1e6:.3f} | {fmt(rate and rate / 1e6, '.3f')} | {fmt(r.get('ratio'), '.2f')} | "
-              f"{r['fexdem_coordination']:.3f} | {fmt(r.get('lammps_coordination'), '.3f')} |")
+              f"{fmt(r.get('liggghts_wall_s'), '.3f')} | {r['fexdem_rate'] / 1e6:.3f} | "
+              f"{fmt(mega('lammps_rate'), '.3f')} | {fmt(mega('liggghts_rate'), '.3f')} | "
+              f"{fmt(r.get('ratio_lammps'), '.2f')} | {fmt(r.get('ratio_liggghts'), '.2f')} | "
+              f"{r['fexdem_coordination']:.3f} | {fmt(r.get('lammps_coordination'), '.3f')} | "
+              f"{fmt(r.get('liggghts_coordination'), '.3f')} |")
     probes = [r for r in results if r["probe"]]
     if probes:
         print()
@@ -205,12 +243,13 @@ def main():
                   f"{fmt(p['floor_rel_diff'], '.2%')} | {p['floor_max_rel_diff']:.2%} |")
     first, last = results[0], results[-1]
     if len(results) > 1:
-        growth = first["fexdem_rate"] / last["fexdem_rate"]
-        line = f"Cost per particle-step, N = {first['n']} → {last['n']}: fexdem ×{growth:.2f}"
-        if first.get("lammps_rate") and last.get("lammps_rate"):
-            line += f", LAMMPS ×{first['lammps_rate'] / last['lammps_rate']:.2f}"
         print()
-        print(line)
+        for code, name in (("fexdem", "fexdem"), ("lammps", "LAMMPS"), ("liggghts", "LIGGGHTS")):
+            timed = [r for r in results if r.get(f"{code}_rate")]
+            if len(timed) > 1:
+                a, b = timed[0], timed[-1]
+                print(f"Cost per particle-step, {name}: N = {a['n']} → {b['n']}: "
+                      f"×{a[code + '_rate'] / b[code + '_rate']:.2f}")
 
 
 if __name__ == "__main__":

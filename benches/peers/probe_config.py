@@ -8,7 +8,8 @@ dt = 5e-7 s, Verlet skin 2.5e-4 m, from rest, no contact history, for
 energy, the floor force and the coordination over time, to compare with the
 LAMMPS probe run (timing runs use `fexdem bench`, which prints none of them).
 
-usage: probe_config.py packing.csv steps every out.toml
+usage: probe_config.py packing.csv steps every out.toml [friction]
+(friction: grain-grain and grain-wall, default 0.5)
 """
 
 import os
@@ -29,8 +30,8 @@ name = "quartz"
 young = 4.5e10
 poisson = 0.25
 density = 2650.0
-friction = 0.5
-wall_friction = 0.5
+friction = {friction}
+wall_friction = {friction}
 restitution = 0.5
 
 [particles]
@@ -50,9 +51,10 @@ vtk = false
 
 
 def main():
-    if len(sys.argv) != 5:
+    if len(sys.argv) not in (5, 6):
         sys.exit(__doc__)
     packing, steps, every, out = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+    friction = float(sys.argv[5]) if len(sys.argv) == 6 else 0.5
     xlo, xhi, ylo, yhi, zfloor, _ = wall_planes(read_packing(packing))
     # The floor first (wall0), then x-, x+, y-, y+, as fexdem bench orders them.
     planes = [
@@ -69,7 +71,7 @@ def main():
         walls += f'[[wall]]\npoint = [{p}]\nnormal = [{n}]\nmaterial = "quartz"\n\n'
     with open(out, "w") as f:
         f.write(TEMPLATE.format(packing=packing, packing_abs=os.path.abspath(packing),
-                                steps=steps, every=every, walls=walls))
+                                steps=steps, every=every, walls=walls, friction=friction))
 
 
 if __name__ == "__main__":

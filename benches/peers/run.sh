@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# Side-by-side benchmark of fexdem against LAMMPS (pair_style granular) on the
-# same settled packings, one core each. See benches/peers/README.md.
+# Side-by-side benchmark of fexdem against LAMMPS (pair_style granular) and,
+# where it installs, LIGGGHTS on the same settled packings, one core each.
+# See benches/peers/README.md.
 #
 #   benches/peers/run.sh [--sizes "1000 8000 30000"] [--steps 2000] [--with-100k]
 #                        [--out DIR] [--fexdem PATH] [--no-install] [--no-probe]
@@ -71,6 +72,7 @@ out="$(cd "$out" && pwd)"
   echo "cpu: $(lscpu | sed -n 's/^Model name: *//p') ($(nproc) cores)"
   echo "load: $(cut -d' ' -f1-3 /proc/loadavg)"
   echo "lammps: $(dpkg-query -W -f '${Version}' lammps 2>/dev/null || echo unknown)"
+  echo "liggghts: $(dpkg-query -W -f '${Version}' liggghts 2>/dev/null || echo not installed)"
   echo "fexdem: $fexdem ($(cd "$root" && git rev-parse --short HEAD 2>/dev/null || echo unknown))"
   echo "steps: $steps"
 } | tee "$out/machine.txt"
@@ -91,6 +93,12 @@ run_size() {
     (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_time.log -screen none \
         -var data packing.data -var walls walls.lmp -var steps "$steps" \
         -var thermo "$steps" -var dump lammps_time.dump -var probe 0)
+    if command -v liggghts >/dev/null; then
+      echo "== N = $n: LIGGGHTS, $steps steps, 1 core"
+      (cd "$dir" && liggghts -in "$here/bench.liggghts" -log liggghts_time.log -screen none \
+          -var data packing.data -var walls walls.lmp -var steps "$steps" \
+          -var thermo "$steps" -var dump liggghts_time.dump)
+    fi
   fi
   echo "== N = $n: fexdem, $steps steps, 1 thread"
   "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench.json"
