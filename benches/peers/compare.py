@@ -115,6 +115,17 @@ def fexdem_history(path):
     return rows
 
 
+def cpu_share(path):
+    """(user + sys) / real of a process timed by run.sh's cpu_time, or None."""
+    if not os.path.exists(path):
+        return None
+    try:
+        real, user, system = (float(v) for v in open(path).read().split()[-3:])
+    except ValueError:
+        return None
+    return (user + system) / real if real > 0 else None
+
+
 def relative(a, b):
     """|a - b| / |b| (None when b is 0)."""
     return abs(a - b) / abs(b) if b != 0 else None
@@ -155,6 +166,7 @@ def one_size(out, n):
         fex = json.load(f)
     result = {
         "n": fex["n"], "steps": fex["steps"],
+        "fexdem_cpu_share": cpu_share(os.path.join(directory, "fexdem_time.cpu")),
         "fexdem_wall_s": fex["wall_s"], "fexdem_rate": fex["particle_steps_per_second_per_core"],
         "fexdem_threads": fex["threads"], "fexdem_coordination": fex["coordination"],
     }
@@ -168,6 +180,7 @@ def one_size(out, n):
         result.update({
             f"{code}_wall_s": loop, f"{code}_rate": atoms * steps / loop,
             f"{code}_coordination": coordination(read_dump(os.path.join(directory, f"{code}_time.dump"))),
+            f"{code}_cpu_share": cpu_share(os.path.join(directory, f"{code}_time.cpu")),
         })
         result[f"ratio_{code}"] = result["fexdem_rate"] / result[f"{code}_rate"]
     result["probe"] = probe(directory)
@@ -227,6 +240,11 @@ def main():
               f"{fmt(r.get('ratio_lammps'), '.2f')} | {fmt(r.get('ratio_liggghts'), '.2f')} | "
               f"{r['fexdem_coordination']:.3f} | {fmt(r.get('lammps_coordination'), '.3f')} | "
               f"{fmt(r.get('liggghts_coordination'), '.3f')} |")
+    print()
+    print("CPU share of each timed process, (user + sys) / wall, set-up included (1.00: a core of its own):",
+          ", ".join(f"N = {r['n']}: fexdem {fmt(r['fexdem_cpu_share'], '.2f')}, "
+                    f"LAMMPS {fmt(r.get('lammps_cpu_share'), '.2f')}, "
+                    f"LIGGGHTS {fmt(r.get('liggghts_cpu_share'), '.2f')}" for r in results))
     probes = [r for r in results if r["probe"]]
     if probes:
         print()

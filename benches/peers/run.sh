@@ -79,6 +79,13 @@ out="$(cd "$out" && pwd)"
 
 # 3. Per size: packing, LAMMPS timing run, fexdem timing run, probes.
 export OMP_NUM_THREADS=1
+# cpu_time FILE CMD...: run CMD, write "real user sys" (s) of the whole process
+# to FILE: (user + sys) / real < 1 means the run had to share its core.
+cpu_time() {
+  local file="$1"; shift
+  local TIMEFORMAT='%R %U %S'
+  { time "$@" ; } 2> "$file"
+}
 run_size() {
   local n="$1" lammps="$2" dir="$out/$1"
   local packing="$out/packing_$n.csv"
@@ -90,18 +97,18 @@ run_size() {
   if [ "$lammps" = 1 ]; then
     python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
     echo "== N = $n: LAMMPS, $steps steps, 1 core"
-    (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_time.log -screen none \
+    (cd "$dir" && cpu_time lammps_time.cpu lmp -in "$here/bench.lmp" -log lammps_time.log -screen none \
         -var data packing.data -var walls walls.lmp -var steps "$steps" \
         -var thermo "$steps" -var dump lammps_time.dump -var probe 0)
     if command -v liggghts >/dev/null; then
       echo "== N = $n: LIGGGHTS, $steps steps, 1 core"
-      (cd "$dir" && liggghts -in "$here/bench.liggghts" -log liggghts_time.log -screen none \
+      (cd "$dir" && cpu_time liggghts_time.cpu liggghts -in "$here/bench.liggghts" -log liggghts_time.log -screen none \
           -var data packing.data -var walls walls.lmp -var steps "$steps" \
           -var thermo "$steps" -var dump liggghts_time.dump)
     fi
   fi
   echo "== N = $n: fexdem, $steps steps, 1 thread"
-  "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench.json"
+  cpu_time "$dir/fexdem_time.cpu" "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench.json"
   cat "$dir/fexdem_bench.json"
   if [ "$probe" = 1 ] && [ "$lammps" = 1 ]; then
     echo "== N = $n: physics probes (history every $probe_every steps)"
