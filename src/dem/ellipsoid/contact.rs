@@ -1,0 +1,461 @@
+//! Ellipsoid–ellipsoid narrow phase: penetration depth by minimising the
+//! support function of the Minkowski difference over the unit sphere.
+//!
+//! For a unit direction `u` (from A towards B) the *overlap along u* is
+//!
+//! `δ(u) = h_A(u) + h_B(-u) = sqrt(uᵀ M_A u) + sqrt(uᵀ M_B u) - u·d`   (m),
+//!
+//! `M = R A² Rᵀ`, `d = x_B - x_A`. Its gradient is `∇δ = p_A - p_B` with
+//! `p_A = s_A(u)`, `p_B = s_B(-u)` the support points, so the stationarity
+//! condition on the sphere (tangential part of `∇δ` zero) is exactly the
+//! common-normal condition: outward normals `u` at `p_A` and `-u` at `p_B`
+//! and `p_A - p_B ∥ u`. The minimum `δ* = min_|u|=1 δ(u)` is the signed
+//! penetration depth: positive overlap when the bodies intersect (minimum
+//! translation distance), minus the gap when they are apart; any `u` with
+//! `δ(u) < 0` is a separating axis.
+//!
+//! The Riemannian Hessian in the tangent basis `(t1, t2)` of `u` is
+//! `H = W_A(u) + W_B(-u) - δ(u) I`, with `W` the tensors of principal radii
+//! of curvature at the support points ([`super::curvature::radii_tensor`]);
+//! it is positive definite whenever the overlap is smaller than the smallest
+//! radius of curvature sum, which is always the case for DEM overlaps.
+
+use super::curvature::{tangent_basis, Sym2};
+use super::shape::EllipsoidPose;
+use nalgebra::{Matrix3, Vector2, Vector3};
+use thiserror::Error;
+
+/// Convergence: when the Newton step computed at an iterate with a positive
+/// definite Hessian is shorter than this angle (rad), the step is taken and
+/// the support points and overlap are evaluated at the new normal. Newton's
+/// error obeys `e_{k+1} ≈ C e_k²` with `C ≈ |∂H/∂u| / (2|H|) ≲ (a/c)³/2`
+/// (ratio of the largest to the smallest radius of curvature), so the
+/// returned normal is within ≲ (a/c)³ 5e-13 rad of the exact one: below
+/// 1e-10 rad for a/c = 4 (1 : 0.5 : 0.25), below 1e-9 rad up to a/c ≈ 12.
+/// The overlap error is second order, `~ R e²` < 1e-20 m. The curvature
+/// tensors (for R*) are evaluated at the returned normal too.
+pub const STEP_TOLERANCE: f64 = 1e-6;
+/// Newton iterations per start before giving up on that start.
+pub const MAX_ITERATIONS: u32 = 40;
+/// Largest rotation of the normal in one step (rad), a trust radius.
+const MAX_STEP: f64 = 0.5;
+/// Below this step length (rad) with a positive definite Hessian the
+/// iteration is in its quadratic region and the line search is skipped
+/// (the third-order term `C θ³` is negligible against the decrease `H θ²`
+/// for `θ ≪ 1/C`).
+const QUADRATIC_REGION: f64 = 1e-3;
+/// Armijo sufficient-decrease constant and maximal backtracking halvings.
+const ARMIJO: f64 = 1e-4;
+const MAX_HALVINGS: u32 = 40;
+
+/// A resolved ellipsoid–ellipsoid contact (global frame, SI units).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EllipsoidContact {
+    /// Common unit normal, from A towards B (outward normal of A at `point_a`).
+    pub normal: Vector3<f64>,
+    /// Overlap δ > 0 (m): penetration depth along `normal`, `(p_A - p_B)·n`.
+    pub overlap: f64,
+    /// Contact point: middle of the overlap, `(p_A + p_B)/2` (m).
+    pub point: Vector3<f64>,
+    /// Deepest point of A inside B: support point of A along `normal` (m).
+    pub point_a: Vector3<f64>,
+    /// Deepest point of B inside A: support point of B along `-normal` (m).
+    pub point_b: Vector3<f64>,
+    /// Principal relative curvatures `1/R' ≥ 1/R''` (1/m): eigenvalues of
+    /// `K = S_A + S_B` in the common tangent plane.
+    pub relative_curvatures: [f64; 2],
+    /// Hertz effective radius `R* = sqrt(R' R'') = 1/sqrt(det K)` (m).
+    pub radius_effective: f64,
+    /// Newton iterations used (all starts together).
+    pub iterations: u32,
+}
+
+/// Why the narrow phase could not resolve a pair. Never returned for a
+/// pair it resolved: a wrong normal is never reported silently.
+#[derive(Clone, Copy, Debug, PartialEq, Error)]
+pub enum ContactFailure {
+    /// A centre, an orientation or an iterate is NaN or infinite.
+    #[error("ellipsoid contact: non-finite centre, orientation or iterate")]
+    NonFinite,
+    /// Newton did not meet the angle tolerance from any start.
+    #[error(
+        "ellipsoid contact: Newton did not converge in {iterations} iterations \
+         (last step {last_step:.3e} rad, overlap estimate {overlap_estimate:.3e} m)"
+    )]
+    NotConverged {
+        iterations: u32,
+        last_step: f64,
+        overlap_estimate: f64,
+    },
+    /// The line search found no decrease of δ(u) along a descent direction.
+    #[error(
+        "ellipsoid contact: line search stalled after {iterations} iterations \
+         (overlap estimate {overlap_estimate:.3e} m)"
+    )]
+    LineSearchStalled {
+        iterations: u32,
+        overlap_estimate: f64,
+    },
+}
+
+/// Outcome of [`ellipsoid_contact`].
+#[must_use]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ContactResult {
+    /// No overlap (a separating axis was found, or the minimum overlap is ≤ 0).
+    Separated,
+    /// Overlapping, with the resolved contact geometry.
+    Touching(EllipsoidContact),
+    /// The method failed; the engine must stop with this reason.
+    Failed(ContactFailure),
+}
+
+/// Cheap conservative rejection before the narrow phase: `false` only when
+/// A and B are certainly farther apart than `margin` (m). Tests the bounding
+/// spheres, then the support functions along the centre line (a separating
+/// axis test: `δ(u0) < -margin` with `u0 = d/|d|` proves a gap > margin).
+#[inline]
+pub fn may_touch(a: &EllipsoidPose, b: &EllipsoidPose, margin: f64) -> bool {
+    let d = b.center - a.center;
+    let dist2 = d.norm_squared();
+    let reach = a.shape.bounding_radius() + b.shape.bounding_radius() + margin;
+    if dist2 > reach * reach {
+        return false;
+    }
+    if dist2 == 0.0 {
+        return true;
+    }
+    let u = d / dist2.sqrt();
+    overlap_along(&a.m, &b.m, &d, &u) >= -margin
+}
+
+/// Overlap along the unit direction `u`: `δ(u) = sqrt(uᵀM_A u) + sqrt(uᵀM_B u) - u·d` (m).
+#[inline]
+fn overlap_along(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
+    u.dot(&(ma * u)).sqrt() + u.dot(&(mb * u)).sqrt() - u.dot(d)
+}
+
+/// Support points and overlap at one `u`: the final answer.
+struct SupportPair {
+    overlap: f64,
+    /// `p_A - x_A` and `p_B - x_B` (m).
+    offset_a: Vector3<f64>,
+    offset_b: Vector3<f64>,
+}
+
+/// `p_A - x_A = M_A u / h_A`, `p_B - x_B = -M_B u / h_B`, `δ = h_A + h_B - u·d`.
+#[inline]
+fn support_pair(
+    mau: &Vector3<f64>,
+    mbu: &Vector3<f64>,
+    ha: f64,
+    hb: f64,
+    d: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> SupportPair {
+    SupportPair {
+        overlap: ha + hb - u.dot(d),
+        offset_a: mau * (1.0 / ha),
+        offset_b: mbu * (-1.0 / hb),
+    }
+}
+
+/// Everything a Newton step needs at one `u`.
+struct Evaluation {
+    support: SupportPair,
+    t1: Vector3<f64>,
+    t2: Vector3<f64>,
+    /// Tangential gradient `Tᵀ (p_A - p_B)` (m).
+    gradient: Vector2<f64>,
+    radii_a: Sym2,
+    radii_b: Sym2,
+}
+
+impl Evaluation {
+    /// Riemannian Hessian `W_A + W_B - δ I` (m).
+    fn hessian(&self) -> Sym2 {
+        self.radii_a.add(&self.radii_b).shift(-self.support.overlap)
+    }
+
+    /// Move along the tangent step and project back onto the sphere.
+    fn retract(&self, u: &Vector3<f64>, step: &Vector2<f64>) -> Vector3<f64> {
+        let v = u + self.t1 * step.x + self.t2 * step.y;
+        v * (1.0 / v.norm())
+    }
+}
+
+/// Radii tensor `Tᵀ M T / h - (Tᵀ M u)(Tᵀ M u)ᵀ / h³` given `mu = M u`, `h = sqrt(uᵀ M u)`.
+#[inline]
+fn radii(
+    m: &Matrix3<f64>,
+    mu: &Vector3<f64>,
+    h: f64,
+    t1: &Vector3<f64>,
+    t2: &Vector3<f64>,
+) -> Sym2 {
+    let tmt = Sym2::project(m, t1, t2);
+    let g1 = t1.dot(mu);
+    let g2 = t2.dot(mu);
+    let inv_h = 1.0 / h;
+    let inv_h3 = inv_h * inv_h * inv_h;
+    Sym2 {
+        xx: tmt.xx * inv_h - g1 * g1 * inv_h3,
+        xy: tmt.xy * inv_h - g1 * g2 * inv_h3,
+        yy: tmt.yy * inv_h - g2 * g2 * inv_h3,
+    }
+}
+
+#[inline]
+fn evaluate(
+    ma: &Matrix3<f64>,
+    mb: &Matrix3<f64>,
+    d: &Vector3<f64>,
+    u: &Vector3<f64>,
+) -> Evaluation {
+    let mau = ma * u;
+    let mbu = mb * u;
+    let ha = u.dot(&mau).sqrt();
+    let hb = u.dot(&mbu).sqrt();
+    let support = support_pair(&mau, &mbu, ha, hb, d, u);
+    let gap_vector = support.offset_a - support.offset_b - d; // p_A - p_B
+    let (t1, t2) = tangent_basis(u);
+    Evaluation {
+        support,
+        gradient: Vector2::new(t1.dot(&gap_vector), t2.dot(&gap_vector)),
+        radii_a: radii(ma, &mau, ha, &t1, &t2),
+        radii_b: radii(mb, &mbu, hb, &t1, &t2),
+        t1,
+        t2,
+    }
+}
+
+/// Result of one Newton run from one start.
+enum Attempt {
+    Separated,
+    /// Converged: support points and radii tensors at the final normal,
+    /// iterations used.
+    Converged(SupportPair, Vector3<f64>, Sym2, Sym2, u32),
+    Failed(ContactFailure, u32),
+}
+
+/// Safeguarded Newton on the sphere: Levenberg–Marquardt shift when the
+/// Hessian is not positive definite, trust radius `MAX_STEP`, Armijo
+/// backtracking outside the quadratic region; converged after a full step
+/// shorter than `STEP_TOLERANCE` with a positive definite Hessian.
+fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
+    let mut u = start.normalize();
+    // Cheap exit before any derivative: the start is a separating axis
+    // (the usual case for near pairs of a Verlet list).
+    if overlap_along(ma, mb, d, &u) < 0.0 {
+        return Attempt::Separated;
+    }
+    let mut iterations = 0;
+    let mut last_step = f64::INFINITY;
+    loop {
+        let e = evaluate(ma, mb, d, &u);
+        let overlap = e.support.overlap;
+        if !(overlap.is_finite() && e.gradient.x.is_finite() && e.gradient.y.is_finite()) {
+            return Attempt::Failed(ContactFailure::NonFinite, iterations);
+        }
+        if overlap < 0.0 {
+            return Attempt::Separated;
+        }
+        if iterations == MAX_ITERATIONS {
+            let failure = ContactFailure::NotConverged {
+                iterations,
+                last_step,
+                overlap_estimate: overlap,
+            };
+            return Attempt::Failed(failure, iterations);
+        }
+        iterations += 1;
+        let hessian = e.hessian();
+        let (step, positive_definite) = descent_step(&e, &hessian);
+        let length = step.norm();
+        last_step = length;
+        if positive_definite && length <= STEP_TOLERANCE {
+            let normal = e.retract(&u, &step);
+            let last = evaluate(ma, mb, d, &normal);
+            let support = last.support;
+            if !support.overlap.is_finite() {
+                return Attempt::Failed(ContactFailure::NonFinite, iterations);
+            }
+            if support.overlap < 0.0 {
+                return Attempt::Separated;
+            }
+            let (radii_a, radii_b) = (last.radii_a, last.radii_b);
+            return Attempt::Converged(support, normal, radii_a, radii_b, iterations);
+        }
+        if positive_definite && length <= QUADRATIC_REGION {
+            u = e.retract(&u, &step);
+            continue;
+        }
+        let slope = e.gradient.dot(&step);
+        let mut alpha = 1.0;
+        let mut accepted = false;
+        for _ in 0..MAX_HALVINGS {
+            let trial = e.retract(&u, &(step * alpha));
+            let trial_overlap = overlap_along(ma, mb, d, &trial);
+            if trial_overlap < 0.0 {
+                return Attempt::Separated;
+            }
+            if trial_overlap <= overlap + ARMIJO * alpha * slope {
+                u = trial;
+                accepted = true;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            let failure = ContactFailure::LineSearchStalled {
+                iterations,
+                overlap_estimate: overlap,
+            };
+            return Attempt::Failed(failure, iterations);
+        }
+    }
+}
+
+/// Newton step `-H⁻¹ g`, with a Levenberg–Marquardt shift when `H` is not
+/// safely positive definite (then a step along the negative-curvature
+/// direction if the gradient vanishes), clipped to `MAX_STEP`. Returns the
+/// step and whether the unshifted Hessian was positive definite.
+fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
+    let scale = e.radii_a.trace() + e.radii_b.trace();
+    // Smallest eigenvalue λ2 = det/λ1 ≥ det/trace: a cheap sufficient test
+    // for λ2 > 1e-9 scale without a square root.
+    let positive_definite = hessian.xx > 0.0 && hessian.det() > 1e-9 * scale * hessian.trace();
+    let mut step = if positive_definite {
+        -hessian.solve(&e.gradient)
+    } else {
+        let (_, smallest) = hessian.eigenvalues();
+        -hessian.shift(-smallest + 1e-2 * scale).solve(&e.gradient)
+    };
+    if !positive_definite && step.norm() < QUADRATIC_REGION {
+        // Stuck at a saddle or a maximum: leave along the negative curvature.
+        let major = hessian.major_eigenvector();
+        step = Vector2::new(-major.y, major.x) * 1e-2;
+    }
+    let length = step.norm();
+    if length > MAX_STEP {
+        step *= MAX_STEP / length;
+    }
+    (step, positive_definite)
+}
+
+/// Contact of ellipsoids A and B: overlap, common normal (A → B), contact
+/// point and Hertz curvature, by safeguarded Newton from `warm_start` (the
+/// previous step's normal of this pair, if any), falling back to the cold
+/// start (centre line improved by one fixed-point step). See the module doc of
+/// [`crate::dem::ellipsoid`] for the method and the failure handling.
+pub fn ellipsoid_contact(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    warm_start: Option<Vector3<f64>>,
+) -> ContactResult {
+    let d = b.center - a.center;
+    if !(d.iter().all(|x| x.is_finite())
+        && a.m.iter().all(|x| x.is_finite())
+        && b.m.iter().all(|x| x.is_finite()))
+    {
+        return ContactResult::Failed(ContactFailure::NonFinite);
+    }
+    let distance = d.norm();
+    let centre_line = if distance > 0.0 {
+        d / distance
+    } else {
+        a.rotation.column(2).into_owned()
+    };
+    let mut spent = 0;
+    // A warm start must point from A towards B (a stale normal of the pair
+    // taken in the other order is ignored), and its minimum is accepted only
+    // if it is not above δ along the centre line, an upper bound of the
+    // global minimum: this rejects the spurious far-side minima of δ(u)
+    // that flat grains have (radii of curvature larger than the width).
+    let warm = warm_start
+        .filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5 && w.dot(&centre_line) > 0.0);
+    if let Some(w) = warm {
+        match newton(&a.m, &b.m, &d, &w) {
+            Attempt::Separated => return ContactResult::Separated,
+            Attempt::Converged(s, u, ra, rb, n)
+                if s.overlap <= overlap_along(&a.m, &b.m, &d, &centre_line) =>
+            {
+                return finish(a, b, &s, &u, &ra, &rb, n)
+            }
+            Attempt::Converged(.., n) | Attempt::Failed(_, n) => spent = n,
+        }
+    }
+    let start = cold_start(&a.m, &b.m, &d, &centre_line);
+    match newton(&a.m, &b.m, &d, &start) {
+        Attempt::Separated => ContactResult::Separated,
+        Attempt::Converged(s, u, ra, rb, n) => finish(a, b, &s, &u, &ra, &rb, spent + n),
+        Attempt::Failed(failure, _) => ContactResult::Failed(failure),
+    }
+}
+
+/// Cold start. At the solution the support point of the Minkowski
+/// difference is `N(u) u = d + δ u ≈ d`, with `N(u) = M_A/h_A(u) + M_B/h_B(u)`
+/// and `h = sqrt(uᵀ M u)`; one fixed-point step from the centre line `u0`
+/// gives `u1 ∝ N(u0)⁻¹ d` (exact for spheres and for identical aligned
+/// ellipsoids). `N⁻¹ d` is computed as `adj(N) d` (only the direction is
+/// needed). The lower of `δ(u0)`, `δ(u1)` is kept, so the descent that
+/// follows never ends above `δ(u0)`.
+fn cold_start(
+    ma: &Matrix3<f64>,
+    mb: &Matrix3<f64>,
+    d: &Vector3<f64>,
+    u0: &Vector3<f64>,
+) -> Vector3<f64> {
+    let n = ma * (1.0 / u0.dot(&(ma * u0)).sqrt()) + mb * (1.0 / u0.dot(&(mb * u0)).sqrt());
+    let adjugate = Matrix3::new(
+        n[(1, 1)] * n[(2, 2)] - n[(1, 2)] * n[(2, 1)],
+        n[(0, 2)] * n[(2, 1)] - n[(0, 1)] * n[(2, 2)],
+        n[(0, 1)] * n[(1, 2)] - n[(0, 2)] * n[(1, 1)],
+        n[(1, 2)] * n[(2, 0)] - n[(1, 0)] * n[(2, 2)],
+        n[(0, 0)] * n[(2, 2)] - n[(0, 2)] * n[(2, 0)],
+        n[(0, 2)] * n[(1, 0)] - n[(0, 0)] * n[(1, 2)],
+        n[(1, 0)] * n[(2, 1)] - n[(1, 1)] * n[(2, 0)],
+        n[(0, 1)] * n[(2, 0)] - n[(0, 0)] * n[(2, 1)],
+        n[(0, 0)] * n[(1, 1)] - n[(0, 1)] * n[(1, 0)],
+    );
+    let x = adjugate * d;
+    let norm = x.norm();
+    if !(norm > 0.0 && norm.is_finite()) {
+        return *u0;
+    }
+    let u1 = x * (1.0 / norm);
+    if overlap_along(ma, mb, d, &u1) < overlap_along(ma, mb, d, u0) {
+        u1
+    } else {
+        *u0
+    }
+}
+
+/// Assemble the contact from the converged support points and radii.
+fn finish(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    support: &SupportPair,
+    normal: &Vector3<f64>,
+    radii_a: &Sym2,
+    radii_b: &Sym2,
+    iterations: u32,
+) -> ContactResult {
+    if support.overlap <= 0.0 {
+        return ContactResult::Separated;
+    }
+    let point_a = a.center + support.offset_a;
+    let point_b = b.center + support.offset_b;
+    let relative = radii_a.inverse().add(&radii_b.inverse());
+    let (k1, k2) = relative.eigenvalues();
+    ContactResult::Touching(EllipsoidContact {
+        normal: *normal,
+        overlap: support.overlap,
+        point: 0.5 * (point_a + point_b),
+        point_a,
+        point_b,
+        relative_curvatures: [k1, k2],
+        radius_effective: 1.0 / relative.det().sqrt(),
+        iterations,
+    })
+}
