@@ -5,7 +5,7 @@
 #
 #   benches/peers/run.sh [--sizes "1000 8000 30000"] [--steps 2000] [--with-100k]
 #                        [--out DIR] [--fexdem PATH] [--no-install] [--no-probe]
-#                        [--fresh-packings]
+#                        [--fresh-packings] [--tile-above M]
 #
 #   --sizes        particle counts (default "1000 8000 30000")
 #   --steps        timed steps S of every run (default 2000)
@@ -16,6 +16,10 @@
 #   --no-install   do not apt-get install lammps / liggghts
 #   --no-probe     skip the physics probes (kinetic energy and floor force over
 #                  time from `fexdem rve` and a second LAMMPS run)
+#   --tile-above   sizes above M (default 30000) are not settled but built by
+#                  tile.py (mirrored tiles of the largest settled size <= M);
+#                  settling costs ~25 CPU-minutes at N = 30,000, ~1.5 CPU-hours
+#                  at 100,000, against seconds for the timed runs
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -28,6 +32,7 @@ fexdem=""
 install=1
 probe=1
 fresh=0
+tile_above=30000
 while [ $# -gt 0 ]; do
   case "$1" in
     --sizes) sizes="$2"; shift 2 ;;
@@ -38,7 +43,8 @@ while [ $# -gt 0 ]; do
     --no-install) install=0; shift ;;
     --no-probe) probe=0; shift ;;
     --fresh-packings) fresh=1; shift ;;
-    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
+    --tile-above) tile_above="$2"; shift 2 ;;
+    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
     *) echo "run.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -89,10 +95,23 @@ cpu_time() {
 run_size() {
   local n="$1" lammps="$2" dir="$out/$1"
   local packing="$out/packing_$n.csv"
+  rm -rf "$dir"   # results of an earlier run (the packings live in $out)
   mkdir -p "$dir"
   if [ "$fresh" = 1 ] || [ ! -s "$packing" ]; then
-    echo "== N = $n: settling a packing (fexdem bench --export) ..."
-    "$fexdem" bench --n "$n" --export "$packing" --steps 10 --json > "$dir/export.json"
+    if [ "$n" -le "$tile_above" ]; then
+      echo "== N = $n: settling a packing (fexdem bench --export) ..."
+      "$fexdem" bench --n "$n" --export "$packing" --steps 10 --json > "$dir/export.json"
+    else
+      local source="" m
+      for m in $sizes; do
+        if [ "$m" -le "$tile_above" ] && [ -s "$out/packing_$m.csv" ] && { [ -z "$source" ] || [ "$m" -gt "$source" ]; }; then
+          source="$m"
+        fi
+      done
+      [ -n "$source" ] || { echo "run.sh: N = $n needs a settled size <= $tile_above in --sizes to tile" >&2; exit 1; }
+      echo "== N = $n: tiling the settled packing of N = $source"
+      python3 "$here/tile.py" "$out/packing_$source.csv" "$n" "$packing" | tee "$dir/tiled_from.txt"
+    fi
   fi
   if [ "$lammps" = 1 ]; then
     python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
