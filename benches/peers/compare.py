@@ -201,14 +201,21 @@ def probe_series(directories):
         dump = os.path.join(directory, "lammps_probe.dump")
         if os.path.exists(dump):
             lammps_z = coordination(read_dump(dump))
-        print(f"{directory}:")
+        twin_path = os.path.join(directory, "lammps_perturbed.log")
+        twin = lammps_thermo(twin_path) if os.path.exists(twin_path) else {}
+        print(f"{os.path.basename(directory)}:")
         print()
-        print("| step | KE fexdem (J) | KE LAMMPS (J) | rel. diff | floor fexdem (N) | floor LAMMPS (N) | rel. diff | Z fexdem |")
-        print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+        print("| step | KE fexdem (J) | KE LAMMPS (J) | rel. diff | LAMMPS 1 nm twin: KE rel. diff | "
+              "floor fexdem (N) | floor LAMMPS (N) | rel. diff | twin: floor rel. diff | Z fexdem |")
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in p["series"]:
+            t = twin.get(r["step"])
+            ke_twin = relative(t["v_ke"], r["ke_lammps"]) if t else None
+            floor_twin = relative(t["c_floorf[3]"], r["floor_lammps"]) if t else None
             print(f"| {r['step']} | {r['ke_fexdem']:.4e} | {r['ke_lammps']:.4e} | "
-                  f"{fmt(relative(r['ke_fexdem'], r['ke_lammps']), '.1%')} | {r['floor_fexdem']:.4e} | "
-                  f"{r['floor_lammps']:.4e} | {fmt(relative(r['floor_fexdem'], r['floor_lammps']), '.2%')} | "
+                  f"{fmt(relative(r['ke_fexdem'], r['ke_lammps']), '.1%')} | {fmt(ke_twin, '.1%')} | "
+                  f"{r['floor_fexdem']:.4e} | {r['floor_lammps']:.4e} | "
+                  f"{fmt(relative(r['floor_fexdem'], r['floor_lammps']), '.2%')} | {fmt(floor_twin, '.2%')} | "
                   f"{r['coordination_fexdem']:.3f} |")
         print()
         if lammps_z is not None:

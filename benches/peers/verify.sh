@@ -5,8 +5,10 @@
 #     Tsuji input (fexdem's is calibrated to e = 0.5 exactly);
 #  2. on one packing, S steps with a history every S/10 steps in both codes
 #     (`fexdem rve` with probe_config.py, LAMMPS bench.lmp with probe = 1),
-#     frictionless (mu = 0) and with mu = 0.5: kinetic energy, floor force and
-#     final coordination side by side.
+#     frictionless (mu = 0), mu = 0.5 (the benchmark) and mu = 100 (contacts
+#     stick): kinetic energy, floor force and final coordination side by side,
+#     and a LAMMPS twin with every atom displaced by up to 1 nm, to show how
+#     much of a difference is chaos.
 #
 #   benches/peers/verify.sh [--n 1000] [--steps 2000] [--out DIR] [--fexdem PATH]
 # Uses (or creates) OUT/packing_N.csv as run.sh does.
@@ -46,13 +48,16 @@ if [ ! -s "$packing" ]; then
   "$fexdem" bench --n "$n" --export "$packing" --steps 10 --json > /dev/null
 fi
 dirs=""
-for mu in 0.0 0.5; do
+for mu in 0.0 0.5 100; do
   dir="$out/verify_${n}_mu$mu"
   mkdir -p "$dir"
   python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
   (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_probe.log -screen none \
       -var data packing.data -var walls walls.lmp -var steps "$steps" -var thermo "$every" \
       -var dump lammps_probe.dump -var probe 1 -var mu "$mu")
+  (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_perturbed.log -screen none \
+      -var data packing.data -var walls walls.lmp -var steps "$steps" -var thermo "$every" \
+      -var dump lammps_perturbed.dump -var probe 1 -var mu "$mu" -var perturb 1e-9)
   python3 "$here/probe_config.py" "$packing" "$((steps + 1))" "$every" "$dir/probe.toml" "$mu"
   rm -rf "$dir/fexdem_probe"
   "$fexdem" rve "$dir/probe.toml" --out "$dir/fexdem_probe" --threads 1 --quiet
