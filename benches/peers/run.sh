@@ -16,10 +16,11 @@
 #   --no-install   do not apt-get install lammps / liggghts
 #   --no-probe     skip the physics probes (kinetic energy and floor force over
 #                  time from `fexdem rve` and a second LAMMPS run)
-#   --tile-above   sizes above M (default 30000) are not settled but built by
+#   --tile-above   sizes above M (default 8000) are not settled but built by
 #                  tile.py (mirrored tiles of the largest settled size <= M);
-#                  settling costs ~25 CPU-minutes at N = 30,000, ~1.5 CPU-hours
-#                  at 100,000, against seconds for the timed runs
+#                  settling costs 6 CPU-minutes at N = 8,000, ~25 at 30,000,
+#                  ~1.5 CPU-hours at 100,000, against seconds for the timed
+#                  runs (--tile-above 30000 settles the 30,000 bed itself)
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
@@ -32,7 +33,7 @@ fexdem=""
 install=1
 probe=1
 fresh=0
-tile_above=30000
+tile_above=8000
 while [ $# -gt 0 ]; do
   case "$1" in
     --sizes) sizes="$2"; shift 2 ;;
