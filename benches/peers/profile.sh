@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Where fexdem's time goes: sample `fexdem bench --input packing_N.csv` on one
 # thread with `perf record` (software clock, 999 Hz; works in VMs without
-# hardware counters) and print the top functions by self time. Falls back to
-# `valgrind --tool=callgrind` (instruction counts) when perf cannot record.
+# hardware counters) and charge every sample to the engine function it runs
+# in (phases.py). Falls back to `valgrind --tool=callgrind` (instruction
+# counts) when perf cannot record.
 #
 #   benches/peers/profile.sh [--n 8000] [--steps 2000] [--out DIR] [--fexdem PATH]
 # Needs OUT/packing_N.csv (run.sh or verify.sh make it). The set-up (reading
@@ -29,10 +30,10 @@ packing="$out/packing_$n.csv"
 [ -s "$packing" ] || { echo "profile.sh: no $packing (run run.sh or verify.sh first)" >&2; exit 1; }
 cmd=("$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json)
 if command -v perf >/dev/null && perf record -o /dev/null true >/dev/null 2>&1; then
-  perf record -F 999 -g -o "$out/perf_$n.data" "${cmd[@]}"
-  echo "Top functions by self time (perf, $n spheres, $steps steps, 1 thread):"
-  perf report -i "$out/perf_$n.data" --no-children --stdio --sort symbol -g none --percent-limit 0.5 2>/dev/null \
-    | grep -E '^ +[0-9.]+%' | head -25
+  perf record -F 999 -o "$out/perf_$n.data" "${cmd[@]}"
+  echo "Samples by engine function, rayon closures resolved through their inlined frames"
+  echo "(perf, $n spheres, $steps steps, 1 thread; phases.py):"
+  python3 "$here/phases.py" "$out/perf_$n.data" "$fexdem" 20
 else
   valgrind --tool=callgrind --callgrind-out-file="$out/callgrind_$n.out" "${cmd[@]}"
   callgrind_annotate "$out/callgrind_$n.out" | head -40
