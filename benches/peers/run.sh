@@ -45,7 +45,7 @@ while [ $# -gt 0 ]; do
     --no-probe) probe=0; shift ;;
     --fresh-packings) fresh=1; shift ;;
     --tile-above) tile_above="$2"; shift 2 ;;
-    -h|--help) sed -n '2,25p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
     *) echo "run.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
