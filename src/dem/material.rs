@@ -74,17 +74,19 @@ pub fn effective_shear(a: &Material, b: &Material) -> f64 {
 }
 
 impl PairLaw {
-    /// The law between materials `a` and `b` with the given friction and damping.
-    /// Tangential damping uses the same ratio as the normal one (so that
-    /// `c_t / c_n = sqrt(k_t / k_n)`, as LAMMPS' `mindlin` with `x_gamma_t`).
+    /// The law between materials `a` and `b` with the given friction and
+    /// damping; the tangential damping uses the same ratio as the normal one
+    /// (with the tangential effective mass and the stability limit of
+    /// `hertz_mindlin`). Without it the tangential spring modes of a sphere
+    /// sitting in a pocket (rocking with stuck contacts) are not damped at
+    /// all and small beds never come to rest.
     pub fn new(a: &Material, b: &Material, friction: f64, damping: Damping) -> PairLaw {
-        let xi = damping.ratio();
         PairLaw {
             effective_young: effective_young(a, b),
             effective_shear: effective_shear(a, b),
             friction,
-            normal_damping_ratio: xi,
-            tangential_damping_ratio: xi,
+            normal_damping_ratio: damping.ratio(),
+            tangential_damping_ratio: damping.ratio(),
         }
     }
 }
