@@ -36,8 +36,8 @@ def law(damped, tsuji):
     """(pair law, wall law) strings as in bench.lmp, or undamped."""
     damping = f"damping tsuji limit_damping" if damped else "damping viscoelastic"
     e = tsuji if damped else 0.0
-    pair = f"hertz/material 4.5e10 {e} 0.25 tangential mindlin/force NULL 0.926 0.5 {damping}"
-    wall = f"granular hertz/material 3.6e10 {e} 0.25 tangential mindlin/force 4.1142857e10 0.926 0.5 {damping}"
+    pair = f"hertz/material 4.5e10 {e} 0.25 tangential mindlin/force NULL 0.49487 0.5 {damping}"
+    wall = f"granular hertz/material 3.6e10 {e} 0.25 tangential mindlin/force 4.1142857e10 0.49487 0.5 {damping}"
     return pair, wall
 
 
