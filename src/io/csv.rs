@@ -160,17 +160,7 @@ pub fn read_packing_csv(path: &Path) -> Result<Vec<PackingRow>> {
 
 /// [`read_packing_csv`] with an explicit size cap in bytes.
 pub fn read_packing_csv_capped(path: &Path, max_bytes: u64) -> Result<Vec<PackingRow>> {
-    let size = std::fs::metadata(path)
-        .map_err(|e| IoError::os("cannot read", path, e))?
-        .len();
-    if size > max_bytes {
-        return Err(IoError::TooLarge {
-            path: path.to_path_buf(),
-            size,
-            cap: max_bytes,
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| IoError::os("cannot read", path, e))?;
+    let text = super::read_to_string_capped(path, max_bytes)?;
     parse_packing(path, &text)
 }
 

@@ -29,17 +29,7 @@ pub fn write_json<T: Serialize + ?Sized>(path: &Path, value: &T) -> Result<()> {
 
 /// Read and deserialise `path`, refusing files larger than `max_bytes`.
 pub fn read_json<T: DeserializeOwned>(path: &Path, max_bytes: u64) -> Result<T> {
-    let size = std::fs::metadata(path)
-        .map_err(|e| IoError::os("cannot read", path, e))?
-        .len();
-    if size > max_bytes {
-        return Err(IoError::TooLarge {
-            path: path.to_path_buf(),
-            size,
-            cap: max_bytes,
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| IoError::os("cannot read", path, e))?;
+    let text = super::read_to_string_capped(path, max_bytes)?;
     serde_json::from_str(&text).map_err(|e| {
         let full = e.to_string();
         // serde_json appends " at line L column C"; we put the position first.
