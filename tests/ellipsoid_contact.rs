@@ -12,16 +12,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::f64::consts::PI;
 
-fn random_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
-    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-    let (s1, s2) = ((1.0 - u1).sqrt(), u1.sqrt());
-    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-        s2 * (2.0 * PI * u3).cos(),
-        s1 * (2.0 * PI * u2).sin(),
-        s1 * (2.0 * PI * u2).cos(),
-        s2 * (2.0 * PI * u3).sin(),
-    ))
-}
+use fexdem::dem::packing::uniform_rotation as random_rotation;
 
 fn random_unit(rng: &mut ChaCha8Rng) -> Vector3<f64> {
     let z: f64 = rng.random_range(-1.0..1.0);

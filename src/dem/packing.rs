@@ -112,20 +112,22 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
 /// separate from the positions' (seed offset), so adding orientations does
 /// not change where the particles are.
 pub fn random_orientations(count: usize, seed: u64) -> Vec<UnitQuaternion<f64>> {
-    use std::f64::consts::TAU;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x9e37_79b9_7f4a_7c15);
-    (0..count)
-        .map(|_| {
-            let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
-            let (s1, s2) = ((1.0 - u1).sqrt(), u1.sqrt());
-            UnitQuaternion::from_quaternion(Quaternion::new(
-                s2 * (TAU * u3).cos(),
-                s1 * (TAU * u2).sin(),
-                s1 * (TAU * u2).cos(),
-                s2 * (TAU * u3).sin(),
-            ))
-        })
-        .collect()
+    (0..count).map(|_| uniform_rotation(&mut rng)).collect()
+}
+
+/// One rotation uniformly distributed over SO(3) (Shoemake's subgroup
+/// algorithm, the formula of [`random_orientations`]), drawn from `rng`.
+pub fn uniform_rotation(rng: &mut ChaCha8Rng) -> UnitQuaternion<f64> {
+    use std::f64::consts::TAU;
+    let (u1, u2, u3): (f64, f64, f64) = (rng.random(), rng.random(), rng.random());
+    let (s1, s2) = ((1.0 - u1).sqrt(), u1.sqrt());
+    UnitQuaternion::from_quaternion(Quaternion::new(
+        s2 * (TAU * u3).cos(),
+        s1 * (TAU * u2).sin(),
+        s1 * (TAU * u2).cos(),
+        s2 * (TAU * u3).sin(),
+    ))
 }
 
 /// Order particles by their cell on a grid of side `cell`, z-order
