@@ -1,48 +1,75 @@
 //! Result files of a FEM run: `convergence.csv`, `load_displacement.csv`,
-//! `mesh_NNNN.vtu` (VTK XML UnstructuredGrid, ASCII) and `mesh.pvd`.
+//! `mesh_NNNN.vtu` + `mesh.pvd` (the mesh, VTK XML UnstructuredGrid) and
+//! `gauss_points_NNNN.vtp` + `gauss_points.pvd` (one point per Gauss point,
+//! VTK XML PolyData), all written by [`crate::io::vtk`] (raw appended
+//! binary, read by VTK 9, ParaView and meshio).
 //!
 //! `load_displacement.csv`: per converged step, for every boundary group,
 //! the mean displacement of its nodes (m) and the sum of the internal nodal
 //! forces over its nodes (N) — i.e. the total external force (applied load
 //! plus support reaction) acting on the body there.
 //!
-//! VTU cell data are Gauss-point averages over the element: `stress` and
-//! `strain` as full 3×3 tensors (9 components, row-major; tensor strain,
-//! not engineering shears), `p` = tr σ / 3, `q` = sqrt(3 J2), and every
-//! scalar the material reports (e.g. `plastic_strain`).
+//! Fields (names are the ParaView array names):
+//! * `.vtu` point data `displacement` (m, 3 components);
+//! * `.vtu` cell data: the volume averages over the element of the
+//!   Gauss-point fields, `ā = Σ_g V_g a_g / Σ_g V_g` with `V_g = w_g det J_g`
+//!   ([`gauss_average`]): `stress` (Pa) and `strain` (–) as full 3×3 tensors
+//!   (9 components, row-major; tensor strain ε_ij, not engineering shears),
+//!   `p = tr σ̄ / 3` (Pa, tension positive) and `q = sqrt(3 J2(σ̄))` (Pa) of
+//!   the averaged stress, and every scalar the material reports through
+//!   [`MaterialPoint::outputs`](super::material::MaterialPoint::outputs)
+//!   (e.g. `plastic_strain`; `rai`, `void_ratio`, `coordination` for RVEs);
+//! * `.vtp` point data, one tuple per Gauss point at its position
+//!   `x_g = Σ_a N_a(ξ_g) x_a` in the undeformed mesh (m): the same `stress`,
+//!   `strain`, `p`, `q` and material scalars at that point, plus `volume`
+//!   (V_g, m³, so that Σ_g V_g a_g integrates a field), `element` (Int64,
+//!   0-based element index) and `gauss_point` (Int64, index within the
+//!   element's quadrature rule).
+//!
+//! A scalar that a Gauss point does not report (materials of different
+//! kinds in one mesh) is NaN there.
 
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use nalgebra::{Matrix3, Vector3};
+
 use super::assembly::{element_coords, point_gradients, strain};
-use super::element::ElementKind;
+use super::element::{ElementKind, MAX_NODES};
 use super::material::{deviatoric_q, mean_stress, Voigt};
 use super::solver::{IterationRecord, Model};
 use super::FemError;
+use crate::io::vtk::{
+    gauss_average, write_mesh_vtu, write_point_cloud_vtp, CellType, DataArray, MeshCell, Pvd,
+    HEX20_GMSH_TO_VTK, TET10_GMSH_TO_VTK,
+};
+use crate::io::IoError;
 
-/// VTK cell type of an element.
-pub fn vtk_cell_type(kind: ElementKind) -> u8 {
+/// The VTK element of a FEM element kind.
+pub fn cell_type(kind: ElementKind) -> CellType {
     match kind {
-        ElementKind::Hex8 => 12,
-        ElementKind::Hex20 => 25,
-        ElementKind::Tet4 => 10,
-        ElementKind::Tet10 => 24,
+        ElementKind::Hex8 => CellType::Hex8,
+        ElementKind::Hex20 => CellType::Hex20,
+        ElementKind::Tet4 => CellType::Tet4,
+        ElementKind::Tet10 => CellType::Tet10,
     }
 }
 
-/// VTK node `i` of a cell is Gmsh node `vtk_order(kind)[i]`.
+/// VTK cell type id of an element (12 hex8, 25 hex20, 10 tet4, 24 tet10).
+pub fn vtk_cell_type(kind: ElementKind) -> u8 {
+    cell_type(kind).vtk_id()
+}
+
+/// VTK node `i` of a cell is Gmsh node `vtk_order(kind)[i]` (the table is
+/// in [`crate::io::vtk`]'s mesh module doc).
 pub fn vtk_order(kind: ElementKind) -> &'static [usize] {
     match kind {
         ElementKind::Hex8 => &[0, 1, 2, 3, 4, 5, 6, 7],
-        // VTK edges (0,1)(1,2)(2,3)(3,0)(4,5)(5,6)(6,7)(7,4)(0,4)(1,5)(2,6)(3,7)
-        ElementKind::Hex20 => &[
-            0, 1, 2, 3, 4, 5, 6, 7, 8, 11, 13, 9, 16, 18, 19, 17, 10, 12, 14, 15,
-        ],
+        ElementKind::Hex20 => &HEX20_GMSH_TO_VTK,
         ElementKind::Tet4 => &[0, 1, 2, 3],
-        // VTK edges (0,1)(1,2)(2,0)(0,3)(1,3)(2,3); Gmsh has (2,3) before (1,3)
-        ElementKind::Tet10 => &[0, 1, 2, 3, 4, 5, 6, 7, 9, 8],
+        ElementKind::Tet10 => &TET10_GMSH_TO_VTK,
     }
 }
 
@@ -151,177 +178,266 @@ impl LoadDisplacementLog {
     }
 }
 
-fn tensor9(v: &Voigt, engineering: bool) -> [f64; 9] {
+/// The 3×3 tensor of a Voigt vector (xx, yy, zz, xy, yz, zx); `engineering`
+/// halves the shears (strain: γ_ij = 2 ε_ij).
+fn tensor(v: &Voigt, engineering: bool) -> Matrix3<f64> {
     let h = if engineering { 0.5 } else { 1.0 };
     let (xy, yz, zx) = (h * v[3], h * v[4], h * v[5]);
-    [v[0], xy, zx, xy, v[1], yz, zx, yz, v[2]]
+    Matrix3::new(v[0], xy, zx, xy, v[1], yz, zx, yz, v[2])
 }
 
-/// Gauss-point averages of one element: (strain, stress, extra scalars).
-fn cell_averages(
-    model: &Model,
-    e: usize,
-    names: &mut Vec<&'static str>,
-) -> (Voigt, Voigt, Vec<f64>) {
-    let el = &model.mesh.elements[e];
-    let nn = el.kind.node_count();
-    let x = element_coords(&model.mesh, e);
-    let mut ue = [0.0; 60];
-    for (a, &n) in el.nodes().iter().enumerate() {
-        ue[3 * a..3 * a + 3].copy_from_slice(&model.u[3 * n..3 * n + 3]);
+/// The Voigt vector (xx, yy, zz, xy, yz, zx) of a symmetric stress tensor.
+fn voigt(m: &Matrix3<f64>) -> Voigt {
+    [
+        m[(0, 0)],
+        m[(1, 1)],
+        m[(2, 2)],
+        m[(0, 1)],
+        m[(1, 2)],
+        m[(2, 0)],
+    ]
+}
+
+/// The fields at every Gauss point of a model, structure of arrays: entry
+/// `g` of each vector is Gauss point `g`, element after element, each
+/// element's points in the order of its quadrature rule.
+#[derive(Debug, Clone, Default)]
+pub struct GaussFields {
+    /// Position `x_g = Σ_a N_a(ξ_g) x_a` in the undeformed mesh (m).
+    pub position: Vec<Vector3<f64>>,
+    /// Volume represented by the point, `V_g = w_g det J_g` (m³); 0 where
+    /// the element is inverted there.
+    pub volume: Vec<f64>,
+    /// Element index (0-based).
+    pub element: Vec<i64>,
+    /// Index of the point in its element's quadrature rule.
+    pub gauss_point: Vec<i64>,
+    /// Small strain ε = sym ∇u (tensor components, –).
+    pub strain: Vec<Matrix3<f64>>,
+    /// Committed stress σ (Pa, tension positive).
+    pub stress: Vec<Matrix3<f64>>,
+    /// Names of the material scalars, in order of first appearance.
+    pub names: Vec<&'static str>,
+    /// `scalars[k][g]`: scalar `names[k]` at Gauss point g (NaN if not reported).
+    pub scalars: Vec<Vec<f64>>,
+    /// Element e owns Gauss points `first[e]..first[e + 1]`.
+    pub first: Vec<usize>,
+}
+
+impl GaussFields {
+    /// Sample every Gauss point of `model` (committed state).
+    pub fn of(model: &Model) -> Self {
+        let mut f = GaussFields::default();
+        let mut reported = Vec::new();
+        for e in 0..model.mesh.elements.len() {
+            f.first.push(f.position.len());
+            f.push_element(model, e, &mut reported);
+        }
+        f.first.push(f.position.len());
+        f
     }
-    let rule = model.assembler.rule(el.kind);
-    let (mut eps, mut sig) = ([0.0; 6], [0.0; 6]);
-    let mut extra: Vec<f64> = Vec::new();
-    let mut buf = Vec::new();
-    for (g, qp) in rule.iter().enumerate() {
-        if let Some(pg) = point_gradients(el.kind, &x[..nn], qp.xi) {
-            let de = strain(&pg, nn, &ue[..3 * nn]);
-            for i in 0..6 {
-                eps[i] += de[i];
-            }
+
+    fn push_element(&mut self, model: &Model, e: usize, reported: &mut Vec<(&'static str, f64)>) {
+        let el = &model.mesh.elements[e];
+        let nn = el.kind.node_count();
+        let x = element_coords(&model.mesh, e);
+        let mut ue = [0.0; 3 * MAX_NODES];
+        for (a, &n) in el.nodes().iter().enumerate() {
+            ue[3 * a..3 * a + 3].copy_from_slice(&model.u[3 * n..3 * n + 3]);
         }
-        let mp = &model.states[e].materials[g];
-        let s = mp.stress();
-        for i in 0..6 {
-            sig[i] += s[i];
-        }
-        buf.clear();
-        mp.outputs(&mut buf);
-        for (k, (name, v)) in buf.iter().enumerate() {
-            if k >= names.len() {
-                names.push(name);
-            }
-            if k >= extra.len() {
-                extra.push(0.0);
-            }
-            extra[k] += v;
+        let (mut n, mut dn) = ([0.0; MAX_NODES], [[0.0; 3]; MAX_NODES]);
+        for (g, qp) in model.assembler.rule(el.kind).iter().enumerate() {
+            el.kind.shape(qp.xi, &mut n, &mut dn);
+            let position =
+                (0..nn).fold(Vector3::zeros(), |acc, a| acc + n[a] * Vector3::from(x[a]));
+            let (volume, eps) = match point_gradients(el.kind, &x[..nn], qp.xi) {
+                Some(pg) => (
+                    qp.weight * pg.det_j,
+                    tensor(&strain(&pg, nn, &ue[..3 * nn]), true),
+                ),
+                None => (0.0, Matrix3::from_element(f64::NAN)),
+            };
+            let mp = &model.states[e].materials[g];
+            self.position.push(position);
+            self.volume.push(volume);
+            self.element.push(e as i64);
+            self.gauss_point.push(g as i64);
+            self.strain.push(eps);
+            self.stress.push(tensor(&mp.stress(), false));
+            reported.clear();
+            mp.outputs(reported);
+            self.push_scalars(reported);
         }
     }
-    let m = rule.len() as f64;
-    (
-        eps.map(|v| v / m),
-        sig.map(|v| v / m),
-        extra.into_iter().map(|v| v / m).collect(),
+
+    /// Append one Gauss point's material scalars, opening a NaN-filled
+    /// column for a name not seen before.
+    fn push_scalars(&mut self, reported: &[(&'static str, f64)]) {
+        let count = self.position.len();
+        for &(name, _) in reported {
+            if !self.names.contains(&name) {
+                self.names.push(name);
+                self.scalars.push(vec![f64::NAN; count - 1]);
+            }
+        }
+        for (name, column) in self.names.iter().zip(&mut self.scalars) {
+            let value = reported
+                .iter()
+                .find(|(n, _)| n == name)
+                .map_or(f64::NAN, |&(_, v)| v);
+            column.push(value);
+        }
+    }
+
+    /// Number of Gauss points.
+    pub fn len(&self) -> usize {
+        self.position.len()
+    }
+
+    /// True when the model has no Gauss point.
+    pub fn is_empty(&self) -> bool {
+        self.position.is_empty()
+    }
+
+    /// The volume average over element `e` of a per-Gauss-point field
+    /// ([`gauss_average`]); NaN values if the element has no volume.
+    fn cell_average<T>(&self, e: usize, field: &[T], nan: T) -> T
+    where
+        T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T>,
+    {
+        let r = self.first[e]..self.first[e + 1];
+        gauss_average(&field[r.clone()], &self.volume[r]).unwrap_or(nan)
+    }
+}
+
+/// `p` and `q` (Pa) of each stress tensor.
+fn invariants(stress: &[Matrix3<f64>]) -> (Vec<f64>, Vec<f64>) {
+    stress
+        .iter()
+        .map(|s| {
+            let v = voigt(s);
+            (mean_stress(&v), deviatoric_q(&v))
+        })
+        .unzip()
+}
+
+/// The arrays `stress`, `strain`, `p`, `q` and the material scalars.
+fn field_arrays(
+    stress: &[Matrix3<f64>],
+    strain: &[Matrix3<f64>],
+    names: &[&str],
+    scalars: &[Vec<f64>],
+) -> Vec<DataArray> {
+    let (p, q) = invariants(stress);
+    let mut arrays = vec![
+        DataArray::tensors("stress", stress),
+        DataArray::tensors("strain", strain),
+        DataArray::scalars("p", &p),
+        DataArray::scalars("q", &q),
+    ];
+    for (name, column) in names.iter().zip(scalars) {
+        arrays.push(DataArray::scalars(name, column));
+    }
+    arrays
+}
+
+/// A writer error as a FEM error (OS errors keep their path).
+fn fem_io_error(error: IoError) -> FemError {
+    match error {
+        IoError::Os { path, source, .. } => FemError::Io { path, source },
+        other => FemError::Other(other.to_string()),
+    }
+}
+
+/// The Gauss-point file that goes with a mesh file: `mesh_0012.vtu` →
+/// `gauss_points_0012.vtp`; any other `NAME.vtu` → `NAME_gauss_points.vtp`.
+pub fn gauss_points_file(mesh_file: &str) -> String {
+    let stem = mesh_file.strip_suffix(".vtu").unwrap_or(mesh_file);
+    match stem.strip_prefix("mesh_") {
+        Some(index) => format!("gauss_points_{index}.vtp"),
+        None => format!("{stem}_gauss_points.vtp"),
+    }
+}
+
+/// Write one output step of the committed state: the mesh at `path`
+/// (`mesh_NNNN.vtu`) and, next to it, its Gauss-point cloud
+/// ([`gauss_points_file`], e.g. `gauss_points_NNNN.vtp`). Fields as in the
+/// module doc.
+pub fn write_vtu(path: &Path, model: &Model) -> Result<(), FemError> {
+    let gauss = GaussFields::of(model);
+    write_mesh(path, model, &gauss).map_err(fem_io_error)?;
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("mesh");
+    write_gauss_points(&path.with_file_name(gauss_points_file(name)), &gauss).map_err(fem_io_error)
+}
+
+fn write_mesh(path: &Path, model: &Model, gauss: &GaussFields) -> crate::io::Result<()> {
+    let mesh = &model.mesh;
+    let nodes: Vec<Vector3<f64>> = mesh.nodes.iter().map(|&x| Vector3::from(x)).collect();
+    let cells: Vec<MeshCell> = mesh
+        .elements
+        .iter()
+        .map(|el| MeshCell {
+            kind: cell_type(el.kind),
+            nodes: vtk_order(el.kind).iter().map(|&i| el.nodes[i]).collect(),
+        })
+        .collect();
+    let displacement: Vec<Vector3<f64>> = model
+        .u
+        .chunks_exact(3)
+        .map(|u| Vector3::new(u[0], u[1], u[2]))
+        .collect();
+    let n_cells = mesh.elements.len();
+    let nan = Matrix3::from_element(f64::NAN);
+    let stress: Vec<_> = (0..n_cells)
+        .map(|e| gauss.cell_average(e, &gauss.stress, nan))
+        .collect();
+    let strain: Vec<_> = (0..n_cells)
+        .map(|e| gauss.cell_average(e, &gauss.strain, nan))
+        .collect();
+    let scalars: Vec<Vec<f64>> = gauss
+        .scalars
+        .iter()
+        .map(|column| {
+            (0..n_cells)
+                .map(|e| gauss.cell_average(e, column, f64::NAN))
+                .collect()
+        })
+        .collect();
+    write_mesh_vtu(
+        path,
+        &nodes,
+        &cells,
+        &[DataArray::vectors("displacement", &displacement)],
+        &field_arrays(&stress, &strain, &gauss.names, &scalars),
     )
 }
 
-fn data_array(out: &mut String, name: &str, comps: usize, values: impl Iterator<Item = f64>) {
-    let _ = writeln!(
-        out,
-        r#"        <DataArray type="Float64" Name="{name}" NumberOfComponents="{comps}" format="ascii">"#
-    );
-    for (i, v) in values.enumerate() {
-        let _ = write!(
-            out,
-            "{v:.9e}{}",
-            if (i + 1) % (comps.max(3)) == 0 {
-                "\n"
-            } else {
-                " "
-            }
-        );
-    }
-    let _ = writeln!(out, "\n        </DataArray>");
+fn write_gauss_points(path: &Path, gauss: &GaussFields) -> crate::io::Result<()> {
+    let mut arrays = field_arrays(&gauss.stress, &gauss.strain, &gauss.names, &gauss.scalars);
+    arrays.push(DataArray::scalars("volume", &gauss.volume));
+    arrays.push(DataArray::scalars_i64("element", &gauss.element));
+    arrays.push(DataArray::scalars_i64("gauss_point", &gauss.gauss_point));
+    write_point_cloud_vtp(path, &gauss.position, &arrays)
 }
 
-/// Write the current committed state as a VTU file.
-pub fn write_vtu(path: &Path, model: &Model) -> Result<(), FemError> {
-    let mesh = &model.mesh;
-    let mut s = String::new();
-    let _ = writeln!(s, r#"<?xml version="1.0"?>"#);
-    let _ = writeln!(
-        s,
-        r#"<VTKFile type="UnstructuredGrid" version="1.0" byte_order="LittleEndian" header_type="UInt64">"#
-    );
-    let _ = writeln!(s, "  <UnstructuredGrid>");
-    let _ = writeln!(
-        s,
-        r#"    <Piece NumberOfPoints="{}" NumberOfCells="{}">"#,
-        mesh.nodes.len(),
-        mesh.elements.len()
-    );
-    let _ = writeln!(s, "      <Points>");
-    data_array(&mut s, "Points", 3, mesh.nodes.iter().flatten().copied());
-    let _ = writeln!(s, "      </Points>\n      <Cells>");
-    let _ = writeln!(
-        s,
-        r#"        <DataArray type="Int64" Name="connectivity" format="ascii">"#
-    );
-    for el in &mesh.elements {
-        let line: Vec<String> = vtk_order(el.kind)
-            .iter()
-            .map(|&i| el.nodes[i].to_string())
-            .collect();
-        let _ = writeln!(s, "{}", line.join(" "));
-    }
-    let _ = writeln!(s, "        </DataArray>");
-    let _ = writeln!(
-        s,
-        r#"        <DataArray type="Int64" Name="offsets" format="ascii">"#
-    );
-    let mut off = 0;
-    for el in &mesh.elements {
-        off += el.kind.node_count();
-        let _ = write!(s, "{off} ");
-    }
-    let _ = writeln!(s, "\n        </DataArray>");
-    let _ = writeln!(
-        s,
-        r#"        <DataArray type="UInt8" Name="types" format="ascii">"#
-    );
-    for el in &mesh.elements {
-        let _ = write!(s, "{} ", vtk_cell_type(el.kind));
-    }
-    let _ = writeln!(s, "\n        </DataArray>\n      </Cells>");
-    let _ = writeln!(s, r#"      <PointData Vectors="displacement">"#);
-    data_array(&mut s, "displacement", 3, model.u.iter().copied());
-    let _ = writeln!(s, "      </PointData>");
-    let mut names = Vec::new();
-    let cells: Vec<(Voigt, Voigt, Vec<f64>)> = (0..mesh.elements.len())
-        .map(|e| cell_averages(model, e, &mut names))
-        .collect();
-    let _ = writeln!(s, r#"      <CellData Tensors="stress">"#);
-    data_array(
-        &mut s,
-        "stress",
-        9,
-        cells.iter().flat_map(|c| tensor9(&c.1, false)),
-    );
-    data_array(
-        &mut s,
-        "strain",
-        9,
-        cells.iter().flat_map(|c| tensor9(&c.0, true)),
-    );
-    data_array(&mut s, "p", 1, cells.iter().map(|c| mean_stress(&c.1)));
-    data_array(&mut s, "q", 1, cells.iter().map(|c| deviatoric_q(&c.1)));
-    for (k, name) in names.iter().enumerate() {
-        data_array(
-            &mut s,
-            name,
-            1,
-            cells.iter().map(|c| c.2.get(k).copied().unwrap_or(0.0)),
-        );
-    }
-    let _ = writeln!(
-        s,
-        "      </CellData>\n    </Piece>\n  </UnstructuredGrid>\n</VTKFile>"
-    );
-    std::fs::write(path, s).map_err(|e| FemError::io(path, e))
-}
-
-/// Write a ParaView collection of `(time, file name)` entries.
+/// Write the ParaView collections of a run: `path` (`mesh.pvd`) listing the
+/// `(time, mesh file)` entries, and next to it `gauss_points.pvd` (for any
+/// other `NAME.pvd`: `NAME_gauss_points.pvd`) listing their Gauss-point
+/// files ([`gauss_points_file`]) at the same times.
 pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> Result<(), FemError> {
-    let mut s = String::from(
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n  <Collection>\n",
-    );
-    for (t, f) in entries {
-        let _ = writeln!(
-            s,
-            r#"    <DataSet timestep="{t:.12e}" group="" part="0" file="{f}"/>"#
-        );
-    }
-    s.push_str("  </Collection>\n</VTKFile>\n");
-    std::fs::write(path, s).map_err(|e| FemError::io(path, e))
+    Pvd::with_steps(path, entries.to_vec())
+        .and_then(|pvd| pvd.write())
+        .map_err(fem_io_error)?;
+    let stem = path.file_stem().and_then(|n| n.to_str()).unwrap_or("mesh");
+    let gauss_pvd = match stem {
+        "mesh" => "gauss_points.pvd".to_owned(),
+        other => format!("{other}_gauss_points.pvd"),
+    };
+    let gauss_entries = entries
+        .iter()
+        .map(|(t, f)| (*t, gauss_points_file(f)))
+        .collect();
+    Pvd::with_steps(&path.with_file_name(gauss_pvd), gauss_entries)
+        .and_then(|pvd| pvd.write())
+        .map_err(fem_io_error)
 }

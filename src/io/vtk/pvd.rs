@@ -36,6 +36,22 @@ impl Pvd {
         }
     }
 
+    /// A collection at `path` listing the `(time (s), file)` pairs `steps`
+    /// (files relative to the directory of the `.pvd`); nothing is written
+    /// until [`write`](Self::write). Errors on a non-finite time.
+    pub fn with_steps(path: &Path, steps: Vec<(f64, String)>) -> Result<Self> {
+        if let Some((time, file)) = steps.iter().find(|(t, _)| !t.is_finite()) {
+            return Err(IoError::invalid(
+                path,
+                format!("time of {file} is {time}; expected a finite number of seconds"),
+            ));
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            steps,
+        })
+    }
+
     /// Append a dataset at simulation time `time` (s); `file` is relative to
     /// the directory of the `.pvd` (write the dataset first). Rewrites the
     /// `.pvd` atomically.
