@@ -1,7 +1,9 @@
-//! `fexdem stress STATE.json [--region ...] [--json]` on a real run.
+//! `fexdem stress STATE.json|DIR [--region ...] [--json]` on real runs, and
+//! the check of damaged run directories (truncated, deleted, flipped).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 
 fn fexdem(args: &[&str]) -> (i32, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_fexdem"))
@@ -113,4 +115,204 @@ fn bad_states_and_regions_give_exit_2() {
     let (code, _, err) = fexdem(&["stress", state.to_str().expect("path"), "--region", "1,2,3"]);
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("six numbers"), "{err}");
+}
+
+/// A short run of the §5.1 matrix with VTK output (3,000 steps, a frame
+/// every 1,000: 4 history rows, 3 series of 4 files), once per test binary.
+fn vtk_run() -> &'static Path {
+    static RUN: OnceLock<PathBuf> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir =
+            std::env::temp_dir().join(format!("fexdem-cli-stress-vtk-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("scratch");
+        let matrix = Path::new(env!("CARGO_MANIFEST_DIR")).join("rve/matrix/case1_100.toml");
+        let text = std::fs::read_to_string(matrix)
+            .expect("matrix config")
+            .replace("steps = 60000", "steps = 3000");
+        let config = dir.join("matrix_vtk.toml");
+        std::fs::write(&config, format!("{text}\n[output]\nvtk = true\n")).expect("write config");
+        let out = dir.join("run");
+        let (code, _, err) = fexdem(&[
+            "rve",
+            config.to_str().expect("path"),
+            "--out",
+            out.to_str().expect("path"),
+            "--quiet",
+        ]);
+        assert_eq!(code, 0, "{err}");
+        out
+    })
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).expect("mkdir");
+    for entry in std::fs::read_dir(from).expect("read_dir").flatten() {
+        let target = to.join(entry.file_name());
+        if entry.path().is_dir() {
+            copy_dir(&entry.path(), &target);
+        } else {
+            std::fs::copy(entry.path(), &target).expect("copy");
+        }
+    }
+}
+
+/// A private copy of the run directory to damage, `.../NAME/run`.
+fn damaged_copy(name: &str) -> PathBuf {
+    let root = vtk_run().parent().expect("parent").join(name);
+    let _ = std::fs::remove_dir_all(&root);
+    let copy = root.join("run");
+    copy_dir(vtk_run(), &copy);
+    copy
+}
+
+fn stress_dir(dir: &Path) -> (i32, String, String) {
+    fexdem(&["stress", dir.to_str().expect("path"), "--json"])
+}
+
+/// Exit 2 with a message that names `file` and contains `what`.
+#[track_caller]
+fn assert_rejected(dir: &Path, file: &str, what: &str) {
+    let (code, stdout, err) = stress_dir(dir);
+    assert_eq!(code, 2, "exit code; stderr: {err}");
+    assert!(stdout.is_empty(), "no report on a damaged directory");
+    assert!(err.contains(file), "names {file}: {err}");
+    assert!(err.contains(what), "says {what:?}: {err}");
+}
+
+fn cut_file(path: &Path, keep: impl FnOnce(usize) -> usize) {
+    let bytes = std::fs::read(path).expect("read");
+    let n = keep(bytes.len());
+    std::fs::write(path, &bytes[..n]).expect("write");
+}
+
+/// The first particles_*.vtp the collection lists.
+fn first_particles_vtp(dir: &Path) -> PathBuf {
+    dir.join("vtk/particles_00000.vtp")
+}
+
+/// A complete directory passes, and its report is the report of its
+/// state.json; the check counted what the run wrote (4 rows: steps 0, 1000,
+/// 2000, 3000; 3 collections × 4 frames).
+#[test]
+fn a_complete_run_directory_is_checked_and_reported_like_its_state() {
+    let dir = vtk_run();
+    let (code, from_dir, err) = stress_dir(dir);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("4 history rows, 12 VTK files in 3 collections"),
+        "{err}"
+    );
+    let (code, from_state, _) = fexdem(&[
+        "stress",
+        dir.join("state.json").to_str().expect("path"),
+        "--json",
+    ]);
+    assert_eq!(code, 0);
+    assert_eq!(from_dir, from_state);
+}
+
+#[test]
+fn a_truncated_history_is_detected() {
+    let dir = damaged_copy("history_cut");
+    cut_file(&dir.join("history.csv"), |n| n - 7);
+    assert_rejected(&dir, "history.csv", "truncated");
+}
+
+#[test]
+fn a_history_row_with_a_missing_field_is_detected() {
+    let dir = damaged_copy("history_field");
+    let path = dir.join("history.csv");
+    let text = std::fs::read_to_string(&path).expect("read");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let cut = lines[2].rfind(',').expect("a comma");
+    lines[2].truncate(cut);
+    std::fs::write(&path, lines.join("\n") + "\n").expect("write");
+    assert_rejected(&dir, "history.csv", "line 3 has");
+}
+
+#[test]
+fn a_truncated_or_foreign_stress_json_is_detected() {
+    let dir = damaged_copy("stress_cut");
+    cut_file(&dir.join("stress.json"), |n| n / 2);
+    assert_rejected(&dir, "stress.json", "not valid JSON");
+
+    let dir = damaged_copy("stress_step");
+    let path = dir.join("stress.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).expect("read")).expect("json");
+    json["step"] = serde_json::json!(1000);
+    std::fs::write(&path, json.to_string()).expect("write");
+    assert_rejected(&dir, "stress.json", "`step` is 1000");
+}
+
+#[test]
+fn a_missing_or_flipped_state_json_is_detected() {
+    let dir = damaged_copy("state_missing");
+    std::fs::remove_file(dir.join("state.json")).expect("rm");
+    assert_rejected(&dir, "state.json", "missing");
+
+    let dir = damaged_copy("state_flip");
+    let path = dir.join("state.json");
+    let mut bytes = std::fs::read(&path).expect("read");
+    let middle = bytes.len() / 2;
+    bytes[middle] ^= 0xFF; // any ASCII byte becomes a non-UTF-8 byte
+    std::fs::write(&path, bytes).expect("write");
+    assert_rejected(&dir, "state.json", "valid UTF-8");
+}
+
+#[test]
+fn a_deleted_vtk_file_is_detected() {
+    let dir = damaged_copy("vtk_deleted");
+    std::fs::remove_file(dir.join("vtk/contacts_00002.vtp")).expect("rm");
+    assert_rejected(&dir, "contacts.pvd", "contacts_00002.vtp");
+}
+
+#[test]
+fn a_truncated_vtk_file_is_detected() {
+    let dir = damaged_copy("vtk_cut");
+    let path = first_particles_vtp(&dir);
+    cut_file(&path, |n| n - 100);
+    assert_rejected(&dir, "particles_00000.vtp", "truncated");
+
+    let dir = damaged_copy("pvd_cut");
+    cut_file(&dir.join("vtk/walls.pvd"), |n| n - 20);
+    assert_rejected(&dir, "walls.pvd", "not a complete VTK Collection");
+}
+
+/// Flipping the bytes of the first appended block's UInt64 length (just
+/// after the `_`) makes it disagree with NumberOfPoints × components × 8.
+#[test]
+fn a_flipped_appended_length_is_detected() {
+    let dir = damaged_copy("vtk_flip");
+    let path = first_particles_vtp(&dir);
+    let mut bytes = std::fs::read(&path).expect("read");
+    let marker = b"<AppendedData encoding=\"raw\">";
+    let at = bytes
+        .windows(marker.len())
+        .position(|w| w == marker)
+        .expect("appended section");
+    let underscore = at + bytes[at..].iter().position(|&b| b == b'_').expect("_");
+    bytes[underscore + 1] ^= 0x10; // the low byte of the first block's length
+    std::fs::write(&path, bytes).expect("write");
+    assert_rejected(&dir, "particles_00000.vtp", "its header implies");
+}
+
+/// A run killed before its rename leaves `DIR.partial-<pid>`: asking for
+/// DIR or for the partial directory says it is an interrupted run; a good
+/// DIR next to a partial one is evaluated with a warning.
+#[test]
+fn interrupted_runs_are_reported() {
+    let dir = damaged_copy("interrupted");
+    let partial = dir.with_file_name("run.partial-12345");
+    std::fs::rename(&dir, &partial).expect("rename");
+    assert_rejected(&dir, "run.partial-12345", "interrupted run");
+    assert_rejected(&partial, "run.partial-12345", "interrupted run");
+    copy_dir(vtk_run(), &dir);
+    let (code, _, err) = stress_dir(&dir);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("run.partial-12345"),
+        "{err}"
+    );
 }

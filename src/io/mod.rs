@@ -11,6 +11,7 @@ pub mod json;
 pub mod packing_csv;
 pub mod plot;
 pub mod progress;
+pub mod run_check;
 pub mod run_output;
 pub mod run_vtk;
 pub mod rve_plots;

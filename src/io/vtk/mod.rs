@@ -10,6 +10,7 @@
 //! renaming it. The format is checked by the real VTK reader (Debian
 //! `python3-vtk9`) and by `meshio` in `tests/io_vtk.rs`.
 
+pub mod check;
 mod dem;
 mod mesh;
 mod pvd;
