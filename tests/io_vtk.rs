@@ -658,8 +658,8 @@ fn inconsistent_lengths_are_refused_with_the_field_name() {
 /// particles, contacts and walls; `DIR/mesh.pvd` with `mesh_NNNN.vtu`;
 /// Gauss points), filled with a synthetic lattice of ellipsoids whose
 /// contact forces grow with depth like a gravity bed. Every series loads in
-/// VTK with all its steps. The same directory is what
-/// `docs/paraview/show_run.py` was run on for the documentation image.
+/// VTK with all its steps (`docs/paraview/show_run.py` opens such a
+/// directory; the documentation image is from a real run).
 #[test]
 fn run_directory_series_all_load_in_vtk() {
     let dir = scratch_dir("run");
