@@ -53,7 +53,7 @@ BARS = []
 
 def style_bar(view, shown, array, title, preset, x):
     """Colour map `preset` for `array`, with a black-text bar at x (0..1)."""
-    shown.RescaleTransferFunctionToDataRange(True, False)
+    shown.RescaleTransferFunctionToDataRange(False, False)  # range of the shown time only
     lut = GetColorTransferFunction(array)
     lut.ApplyPreset(preset, True)
     shown.SetScalarBarVisibility(view, True)
