@@ -316,3 +316,13 @@ fn interrupted_runs_are_reported() {
         "{err}"
     );
 }
+
+/// A `fexdem couple` directory is not an RVE run: the message says so.
+#[test]
+fn a_couple_directory_is_named_as_such() {
+    let dir = vtk_run().parent().expect("parent").join("couple");
+    let _ = std::fs::remove_dir_all(&dir);
+    let (code, _, err) = fexdem(&["couple", "--out", dir.to_str().expect("path"), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    assert_rejected(&dir, "couple", "a `fexdem couple` directory");
+}

@@ -390,3 +390,33 @@ fn meshio_reads_the_mesh_files_like_vtk() {
         }
     }
 }
+
+/// The integrity check of `fexdem stress` (`io::vtk::check`) accepts every
+/// file of the run with the counts VTK reads, and refuses the same files
+/// cut short or with a damaged block length.
+#[test]
+fn the_integrity_check_accepts_the_run_files_and_refuses_damaged_ones() {
+    use fexdem::io::vtk::check::{check_appended_bytes, check_appended_file, read_pvd};
+    let out = couple_column("check");
+    // 2×2×4 hex8: 3·3·5 = 45 nodes, 16 cells; 16 × 8 = 128 Gauss points (vertices).
+    for (pvd, per_step) in [("mesh.pvd", (45, 16)), ("gauss_points.pvd", (128, 128))] {
+        let steps = read_pvd(&out.join(pvd)).expect("pvd");
+        assert_eq!(steps.len(), 11, "{pvd}");
+        for (_, file) in &steps {
+            let summary = check_appended_file(&out.join(file)).expect("intact file");
+            assert_eq!((summary.points, summary.cells), per_step, "{file}");
+        }
+    }
+    let mesh = std::fs::read(out.join("mesh_0010.vtu")).expect("read");
+    let cut = check_appended_bytes(&mesh[..mesh.len() - 200]).expect_err("cut file");
+    assert!(cut.contains("truncated"), "{cut}");
+    let start = mesh
+        .windows(30)
+        .position(|w| w.starts_with(b"<AppendedData encoding=\"raw\">"))
+        .expect("appended");
+    let underscore = start + mesh[start..].iter().position(|&b| b == b'_').expect("_");
+    let mut flipped = mesh.clone();
+    flipped[underscore + 1] ^= 0x08;
+    let err = check_appended_bytes(&flipped).expect_err("flipped length");
+    assert!(err.contains("its header implies"), "{err}");
+}

@@ -87,6 +87,12 @@ pub fn check_run_directory(dir: &Path) -> Result<RunCheck> {
         });
     }
     let state_path = dir.join("state.json");
+    if !state_path.is_file() && dir.join("mesh.pvd").is_file() {
+        return Err(bad(
+            dir,
+            "a `fexdem couple` directory (mesh.pvd, no state.json); `fexdem stress` reads the directory or state.json of an `fexdem rve` run",
+        ));
+    }
     if !state_path.is_file() {
         return Err(bad(
             &state_path,
