@@ -420,3 +420,103 @@ fn the_integrity_check_accepts_the_run_files_and_refuses_damaged_ones() {
     let err = check_appended_bytes(&flipped).expect_err("flipped length");
     assert!(err.contains("its header implies"), "{err}");
 }
+
+/// All four element types, on an affinely distorted box x = F X
+/// (F = [[1, 0.3, −0.2], [0, 0.9, 0.1], [0.25, 0, 1]], box 2 × 1.2 × 0.5 m,
+/// 2 × 2 × 1 cells) under the linear displacement u = G x: each element has
+/// as many Gauss points as its full rule (8, 27, 1, 4 for hex8, hex20, tet4,
+/// tet10), Σ V_g = det F × 1.2 m³, each
+/// element's volume-weighted Gauss-point centroid is the mean of its corners
+/// (exact for affine elements), and the strain at every Gauss point is
+/// sym G in tensor components (isoparametric elements reproduce a linear
+/// field exactly).
+#[test]
+fn gauss_point_clouds_of_all_element_types_are_exact_on_affine_meshes() {
+    use fexdem::fem::element::ElementKind;
+    use fexdem::fem::generate::box_mesh;
+    use fexdem::fem::quadrature::Integration;
+    use fexdem::fem::solver::Model;
+    let f = [[1.0, 0.3, -0.2], [0.0, 0.9, 0.1], [0.25, 0.0, 1.0]];
+    let det_f = f[0][0] * (f[1][1] * f[2][2] - f[1][2] * f[2][1])
+        - f[0][1] * (f[1][0] * f[2][2] - f[1][2] * f[2][0])
+        + f[0][2] * (f[1][0] * f[2][1] - f[1][1] * f[2][0]);
+    let g = [[1e-3, 2e-4, -5e-4], [4e-4, -2e-3, 1e-4], [0.0, 3e-4, 5e-4]];
+    let dir = scratch_dir("kinds");
+    // (kind, Gauss points per element, corner nodes per element)
+    for (kind, per_element, corners) in [
+        (ElementKind::Hex8, 8, 8),
+        (ElementKind::Hex20, 27, 8),
+        (ElementKind::Tet4, 1, 4),
+        (ElementKind::Tet10, 4, 4),
+    ] {
+        let mut mesh = box_mesh(kind, [0.0; 3], [2.0, 1.2, 0.5], [2, 2, 1]);
+        mesh.map_nodes(|x| [0, 1, 2].map(|i| f[i][0] * x[0] + f[i][1] * x[1] + f[i][2] * x[2]));
+        let mut model = Model::new(mesh, Default::default(), Integration::Full, |_, _| {
+            Ok(Box::new(fexdem::fem::LinearElastic::new(1.0e6, 0.25))
+                as Box<dyn fexdem::fem::MaterialPoint>)
+        })
+        .expect("model");
+        for (n, x) in model.mesh.nodes.iter().enumerate() {
+            for (i, row) in g.iter().enumerate() {
+                model.u[3 * n + i] = (0..3).map(|j| row[j] * x[j]).sum();
+            }
+        }
+        let file = dir.join(format!("mesh_{kind:?}.vtu"));
+        fexdem::fem::output::write_vtu(&file, &model).expect("write");
+        let cloud = vtk_read(&dir.join(format!("gauss_points_{kind:?}.vtp")));
+        let cells = meshio_read(&file)["cells"][0]["connectivity"].clone();
+        let nodes = vtk_read(&file)["coordinates"].clone();
+        let n_cells = cells.as_array().expect("cells").len();
+        let points = cloud["points"].as_u64().expect("points") as usize;
+        assert_eq!(points, n_cells * per_element, "{kind:?}");
+        let volume = values(&cloud, "point_data", "volume");
+        let total: f64 = volume.iter().sum();
+        assert!(
+            (total - det_f * 1.2).abs() < 1e-12,
+            "{kind:?}: Σ V_g = {total}"
+        );
+        let element = values(&cloud, "point_data", "element");
+        let xg: Vec<f64> = cloud["coordinates"]
+            .as_array()
+            .expect("coordinates")
+            .iter()
+            .flat_map(numbers)
+            .collect();
+        for e in 0..n_cells {
+            let mine: Vec<usize> = (0..points).filter(|&p| element[p] as usize == e).collect();
+            let ve: f64 = mine.iter().map(|&p| volume[p]).sum();
+            let corner_ids: Vec<usize> = numbers(&cells[e])
+                .iter()
+                .take(corners)
+                .map(|&i| i as usize)
+                .collect();
+            for k in 0..3 {
+                let centroid: f64 =
+                    mine.iter().map(|&p| volume[p] * xg[3 * p + k]).sum::<f64>() / ve;
+                let mean: f64 = corner_ids
+                    .iter()
+                    .map(|&n| nodes[n][k].as_f64().expect("x"))
+                    .sum::<f64>()
+                    / corners as f64;
+                assert!(
+                    (centroid - mean).abs() < 1e-12,
+                    "{kind:?} element {e} axis {k}"
+                );
+            }
+        }
+        let strain = values(&cloud, "point_data", "strain");
+        for p in 0..points {
+            for i in 0..3 {
+                for j in 0..3 {
+                    let want = 0.5 * (g[i][j] + g[j][i]);
+                    let got = strain[9 * p + 3 * i + j];
+                    assert!(
+                        // 1e-12 relative to |G| ≈ 2e-3: round-off of B u.
+                        (got - want).abs() < 2e-15,
+                        "{kind:?} point {p} ε_{i}{j} = {got}, want {want}"
+                    );
+                }
+            }
+        }
+    }
+}
