@@ -27,7 +27,8 @@
 //!   element's quadrature rule).
 //!
 //! A scalar that a Gauss point does not report (materials of different
-//! kinds in one mesh) is NaN there.
+//! kinds in one mesh) is NaN there. A material scalar whose name is one of
+//! the arrays above is written as `material_NAME` ([`scalar_array_name`]).
 
 use std::fmt::Write as _;
 use std::fs::File;
@@ -336,9 +337,32 @@ fn field_arrays(
         DataArray::scalars("q", &q),
     ];
     for (name, column) in names.iter().zip(scalars) {
-        arrays.push(DataArray::scalars(name, column));
+        arrays.push(DataArray::scalars(&scalar_array_name(name), column));
     }
     arrays
+}
+
+/// Array names fexdem itself writes in the mesh and Gauss-point files.
+const RESERVED_NAMES: [&str; 8] = [
+    "displacement",
+    "stress",
+    "strain",
+    "p",
+    "q",
+    "volume",
+    "element",
+    "gauss_point",
+];
+
+/// The array name of a material scalar: its own name, or `material_NAME`
+/// when that would clash with an array of [`RESERVED_NAMES`] (e.g. an RVE
+/// reporting its `volume`).
+pub fn scalar_array_name(name: &str) -> String {
+    if RESERVED_NAMES.contains(&name) {
+        format!("material_{name}")
+    } else {
+        name.to_owned()
+    }
 }
 
 /// A writer error as a FEM error (OS errors keep their path).
