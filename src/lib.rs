@@ -9,5 +9,6 @@ pub mod config;
 pub mod dem;
 pub mod error;
 pub mod fem;
+pub mod fuzzing;
 pub mod io;
 pub mod stress;

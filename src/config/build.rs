@@ -34,10 +34,16 @@ pub struct RveSpec {
 pub fn load_rve_config(path: &Path) -> Result<RveSpec> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| FexdemError::BadInput(format!("{}: cannot read: {e}", path.display())))?;
-    let config: RveConfig = toml::from_str(&text)
-        .map_err(|e| FexdemError::BadInput(format!("{}: {e}", path.display())))?;
     let base = path.parent().unwrap_or(Path::new("."));
-    build(config, &path.display().to_string(), base)
+    parse_rve_config(&text, &path.display().to_string(), base)
+}
+
+/// Parse and validate the text of an RVE config; `file` names it in errors
+/// and relative paths (a packing file) are resolved against `base`.
+pub fn parse_rve_config(text: &str, file: &str, base: &Path) -> Result<RveSpec> {
+    let config: RveConfig =
+        toml::from_str(text).map_err(|e| FexdemError::BadInput(format!("{file}: {e}")))?;
+    build(config, file, base)
 }
 
 /// A bad-input error about `file`.
@@ -242,10 +248,12 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                 })?;
                 let material = material_index(file, key, &materials, name)?;
                 let path = base.join(csv);
-                for (row, entry) in crate::io::packing_csv::read_packing(&path, material)?
-                    .into_iter()
-                    .enumerate()
-                {
+                let entries =
+                    crate::io::packing_csv::read_packing(&path, material).map_err(|e| match e {
+                        FexdemError::BadInput(m) => bad(file, format!("[particles] file: {m}")),
+                        other => other,
+                    })?;
+                for (row, entry) in entries.into_iter().enumerate() {
                     add(
                         &mut particles,
                         entry.seed,

@@ -149,16 +149,17 @@ impl SavedState {
     pub fn read(path: &Path) -> Result<SavedState> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| FexdemError::BadInput(format!("{}: cannot read: {e}", path.display())))?;
-        let state: SavedState = serde_json::from_str(&text).map_err(|e| {
-            FexdemError::BadInput(format!(
-                "{}: not a valid fexdem state.json: {e}",
-                path.display()
-            ))
+        Self::parse(&text, &path.display().to_string())
+    }
+
+    /// Parse the text of a `state.json`; `file` names it in errors.
+    pub fn parse(text: &str, file: &str) -> Result<SavedState> {
+        let state: SavedState = serde_json::from_str(text).map_err(|e| {
+            FexdemError::BadInput(format!("{file}: not a valid fexdem state.json: {e}"))
         })?;
         if state.format != Self::FORMAT {
             return Err(FexdemError::BadInput(format!(
-                "{}: `format` is \"{}\", expected \"{}\"",
-                path.display(),
+                "{file}: `format` is \"{}\", expected \"{}\"",
                 state.format,
                 Self::FORMAT
             )));
