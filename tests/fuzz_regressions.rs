@@ -172,3 +172,18 @@ fn mutated_seeds_never_panic() {
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
+
+#[test]
+fn a_device_path_is_refused_not_read_forever() {
+    // /dev/zero reports size 0 and never ends: the capped reader must stop
+    // one byte past the cap and refuse it.
+    let zero = Path::new("/dev/zero");
+    if !zero.exists() {
+        return;
+    }
+    let err = fexdem::io::read_capped(zero, 1 << 16).expect_err("an endless file is refused");
+    assert!(
+        matches!(err, fexdem::io::IoError::TooLarge { size, cap, .. } if size == cap + 1),
+        "{err}"
+    );
+}

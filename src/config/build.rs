@@ -32,8 +32,8 @@ pub struct RveSpec {
 
 /// Read and validate an RVE config file.
 pub fn load_rve_config(path: &Path) -> Result<RveSpec> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| FexdemError::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+    let text = crate::io::read_to_string_capped(path, crate::io::MAX_TEXT_INPUT_BYTES)
+        .map_err(|e| FexdemError::BadInput(e.to_string()))?;
     let base = path.parent().unwrap_or(Path::new("."));
     parse_rve_config(&text, &path.display().to_string(), base)
 }

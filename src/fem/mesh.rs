@@ -72,9 +72,8 @@ pub struct Mesh {
 impl Mesh {
     /// Read a Gmsh MSH 4.1 file (ASCII or binary).
     pub fn read_msh(path: &Path) -> Result<Mesh, FemError> {
-        let data = std::fs::read(path).map_err(|e| {
-            FemError::BadInput(format!("{}: cannot read mesh file: {e}", path.display()))
-        })?;
+        let data = crate::io::read_capped(path, crate::io::MAX_MESH_BYTES)
+            .map_err(|e| FemError::BadInput(format!("mesh file: {e}")))?;
         parse_msh(&data, &path.display().to_string())
     }
 

@@ -233,8 +233,8 @@ impl Problem {
     /// Read, parse and validate a problem file; paths inside are resolved
     /// relative to its directory.
     pub fn load(path: &Path) -> Result<Problem, FemError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| bad(path, format!("cannot read problem file: {e}")))?;
+        let text = crate::io::read_to_string_capped(path, crate::io::MAX_TEXT_INPUT_BYTES)
+            .map_err(|e| FemError::BadInput(format!("problem file: {e}")))?;
         Self::from_toml(&text, path)
     }
 

@@ -296,17 +296,7 @@ impl Table {
 /// Read a CSV table with a header line (`#` comment and blank lines
 /// skipped). Every row must have as many fields as the header.
 pub fn read_table(path: &Path) -> Result<Table> {
-    let size = std::fs::metadata(path)
-        .map_err(|e| IoError::os("cannot read", path, e))?
-        .len();
-    if size > MAX_TABLE_BYTES {
-        return Err(IoError::TooLarge {
-            path: path.to_path_buf(),
-            size,
-            cap: MAX_TABLE_BYTES,
-        });
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| IoError::os("cannot read", path, e))?;
+    let text = super::read_to_string_capped(path, MAX_TABLE_BYTES)?;
     let mut lines = text
         .lines()
         .enumerate()

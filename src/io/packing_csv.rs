@@ -26,9 +26,8 @@ const SHAPE_COLUMNS: [&str; 7] = ["a", "b", "c", "qw", "qx", "qy", "qz"];
 
 /// Read a packing as particle seeds of one material.
 pub fn read_packing(path: &Path, material: usize) -> Result<Vec<PackingEntry>> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        FexdemError::BadInput(format!("{}: cannot read packing: {e}", path.display()))
-    })?;
+    let text = crate::io::read_to_string_capped(path, crate::io::csv::MAX_PACKING_BYTES)
+        .map_err(|e| FexdemError::BadInput(format!("packing: {e}")))?;
     parse_packing(&text, &path.display().to_string(), material)
 }
 

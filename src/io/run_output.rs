@@ -147,8 +147,8 @@ impl SavedState {
 
     /// Read a `state.json`; a bad file is a bad-input error naming it.
     pub fn read(path: &Path) -> Result<SavedState> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| FexdemError::BadInput(format!("{}: cannot read: {e}", path.display())))?;
+        let text = crate::io::read_to_string_capped(path, crate::io::json::MAX_JSON_BYTES)
+            .map_err(|e| FexdemError::BadInput(e.to_string()))?;
         Self::parse(&text, &path.display().to_string())
     }
 
