@@ -258,7 +258,7 @@ fn a_missing_or_flipped_state_json_is_detected() {
     let middle = bytes.len() / 2;
     bytes[middle] ^= 0xFF; // any ASCII byte becomes a non-UTF-8 byte
     std::fs::write(&path, bytes).expect("write");
-    assert_rejected(&dir, "state.json", "valid UTF-8");
+    assert_rejected(&dir, "state.json", "not UTF-8");
 }
 
 #[test]

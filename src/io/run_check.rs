@@ -115,7 +115,8 @@ pub fn check_run_directory(dir: &Path) -> Result<RunCheck> {
 
 /// `stress.json` parses and describes the same state as `state.json`.
 fn check_stress_json(path: &Path, state: &SavedState) -> Result<()> {
-    let text = std::fs::read(path).map_err(|e| bad(path, format!("cannot read: {e}")))?;
+    let text = crate::io::read_capped(path, crate::io::json::MAX_JSON_BYTES)
+        .map_err(|e| FexdemError::BadInput(e.to_string()))?;
     let json: serde_json::Value = serde_json::from_slice(&text).map_err(|e| {
         bad(
             path,
@@ -148,7 +149,8 @@ fn check_stress_json(path: &Path, state: &SavedState) -> Result<()> {
 /// `history.csv`: header, complete numeric rows, increasing steps not past
 /// `last_step`. Returns the number of rows.
 fn check_history(path: &Path, last_step: u64) -> Result<usize> {
-    let bytes = std::fs::read(path).map_err(|e| bad(path, format!("cannot read: {e}")))?;
+    let bytes = crate::io::read_capped(path, crate::io::csv::MAX_TABLE_BYTES)
+        .map_err(|e| FexdemError::BadInput(e.to_string()))?;
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| bad(path, format!("not UTF-8 text ({e}): corrupted")))?;
     let mut lines = text.lines();

@@ -266,9 +266,12 @@ fn check_length(a: &ArrayHeader, len: u64, expected: u64) -> Result<(), String> 
     ))
 }
 
+/// Largest VTK file the check reads (bytes).
+pub const MAX_VTK_BYTES: u64 = 1 << 32;
+
 /// Read and check one dataset file; errors are `"FILE: what is wrong"`.
 pub fn check_appended_file(path: &Path) -> Result<AppendedSummary, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let bytes = crate::io::read_capped(path, MAX_VTK_BYTES).map_err(|e| e.to_string())?;
     check_appended_bytes(&bytes).map_err(|e| format!("{}: {e}", path.display()))
 }
 
@@ -277,7 +280,7 @@ pub fn check_appended_file(path: &Path) -> Result<AppendedSummary, String> {
 /// `DataSet` without a numeric `timestep` or a `file`).
 pub fn read_pvd(path: &Path) -> Result<Vec<(f64, String)>, String> {
     let fail = |what: String| format!("{}: {what}", path.display());
-    let bytes = std::fs::read(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+    let bytes = crate::io::read_capped(path, MAX_VTK_BYTES).map_err(|e| e.to_string())?;
     let text = std::str::from_utf8(&bytes)
         .map_err(|e| fail(format!("not UTF-8 text ({e}): corrupted")))?;
     if !text.contains("type=\"Collection\"") || !text.trim_end().ends_with("</VTKFile>") {
