@@ -555,6 +555,7 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         domain,
         energy_budget: 0.0,
         poses: Vec::new(),
+        periodic: None,
     };
     system.initialise();
     Ok(RveSpec {

@@ -203,16 +203,42 @@ fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 /// The drift: positions and orientations to step n+1.
 pub fn drift(particles: &mut Particles, dt: f64) {
     let Particles {
-        position,
-        orientation,
-        velocity,
-        angular_velocity,
-        ..
+        position, velocity, ..
     } = particles;
     position
         .par_iter_mut()
         .zip(velocity.par_iter())
         .for_each(|(x, v)| *x += v * dt);
+    turn_orientations(particles, dt);
+}
+
+/// The drift in a periodic cell deformed over the step by the map
+/// `A = exp(Δt L)` about its centre `x_c`: `x_{n+1} = x_c + A (x_n − x_c)
+/// + Δt ṽ_{n+1/2}` with the stored fluctuating velocity ṽ
+/// (`boundary::periodic` module doc); orientations as in [`drift`].
+pub fn drift_convected(
+    particles: &mut Particles,
+    dt: f64,
+    map: &Matrix3<f64>,
+    centre: &Vector3<f64>,
+) {
+    let Particles {
+        position, velocity, ..
+    } = particles;
+    position
+        .par_iter_mut()
+        .zip(velocity.par_iter())
+        .for_each(|(x, v)| *x = centre + map * (*x - centre) + v * dt);
+    turn_orientations(particles, dt);
+}
+
+/// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised.
+fn turn_orientations(particles: &mut Particles, dt: f64) {
+    let Particles {
+        orientation,
+        angular_velocity,
+        ..
+    } = particles;
     orientation
         .par_iter_mut()
         .zip(angular_velocity.par_iter())

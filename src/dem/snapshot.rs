@@ -7,6 +7,14 @@
 //! orientation q_n (for an ellipsoid `J = R diag(I) Rᵀ`, `chi = (m/5) R A² Rᵀ`);
 //! contact points and normals are those of the narrow phase of step n
 //! (middle of the overlap for pairs, foot on the plane for walls).
+//!
+//! Periodic cell: branch vectors run through the images,
+//! `l = x_j + h n − x_i`; there are no wall contacts (loads stay external),
+//! `V = det h` and `x0` = the cell centre unless overridden. The particle
+//! velocities are the **fluctuating** ones ṽ = v − L (x − x_c) (and a_n
+//! their rate from the force balance), so the kinetic and inertial terms
+//! of the stress are those of the fluctuation: for a periodic cell Bagi
+//! equals Weber, and modified Nicot subtracts the inertia of ṽ only.
 
 use super::ellipsoid::EllipsoidPose;
 use super::shape::second_moment_from_inertia;
@@ -70,7 +78,7 @@ impl DemSystem {
                 a,
                 b,
                 force: r.force,
-                branch: p.position[b] - p.position[a],
+                branch: self.branch_vector(k),
                 point: r.point,
                 normal: r.normal,
             });
@@ -108,6 +116,13 @@ impl DemSystem {
             .collect();
         let (lower, upper) = specimen;
         let extent: Vector3<f64> = upper - lower;
+        let (volume, origin) = match &self.periodic {
+            Some(cell) => (cell.volume(), cell.centre()),
+            None => (
+                extent.x.max(0.0) * extent.y.max(0.0) * extent.z.max(0.0),
+                (lower + upper) * 0.5,
+            ),
+        };
         StressInput {
             time: self.time,
             step: self.step,
@@ -115,10 +130,8 @@ impl DemSystem {
             internal,
             external,
             walls,
-            volume: overrides
-                .volume
-                .unwrap_or(extent.x.max(0.0) * extent.y.max(0.0) * extent.z.max(0.0)),
-            origin: overrides.origin.unwrap_or((lower + upper) * 0.5),
+            volume: overrides.volume.unwrap_or(volume),
+            origin: overrides.origin.unwrap_or(origin),
             gravity: self.gravity,
         }
     }

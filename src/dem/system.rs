@@ -20,6 +20,7 @@
 //! evaluation into `poses`, which is allocated once.
 
 use super::boundary::load::AppliedLoad;
+use super::boundary::periodic::PeriodicCell;
 use super::boundary::wall::{Wall, WallMotion};
 use super::broadphase::NeighbourList;
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
@@ -82,6 +83,10 @@ pub struct DemSystem {
     /// Pose of every particle at the force instant (empty when all are
     /// spheres), refreshed in place at each force evaluation.
     pub poses: Vec<EllipsoidPose>,
+    /// The periodic cell deformed by its velocity gradient L, or `None`
+    /// (open space, walls). With a cell, `particles.velocity` holds the
+    /// fluctuating velocity ṽ = v − L (x − x_c) (`boundary::periodic`).
+    pub periodic: Option<PeriodicCell>,
 }
 
 impl DemSystem {
@@ -133,7 +138,14 @@ impl DemSystem {
     /// Advance one time step (see the module doc).
     pub fn step(&mut self) -> Result<()> {
         if self.drift_pending {
-            integrate::drift(&mut self.particles, self.dt);
+            match &mut self.periodic {
+                Some(cell) => {
+                    let centre = cell.centre();
+                    let map = cell.advance(self.dt);
+                    integrate::drift_convected(&mut self.particles, self.dt, &map, &centre);
+                }
+                None => integrate::drift(&mut self.particles, self.dt),
+            }
             self.move_walls();
             self.step += 1;
             self.time += self.dt;
@@ -221,13 +233,77 @@ impl DemSystem {
             .iter()
             .map(|l| l.force.dot(&self.particles.velocity[l.particle]).abs() * self.dt)
             .sum();
-        self.energy_budget += work + load_work;
+        self.energy_budget += work + load_work + self.cell_work_bound();
+    }
+
+    /// The most work the deforming periodic cell can have done on the
+    /// contacts over this step, `Σ_c |f_c · (L l_c)| Δt` (J); 0 without a
+    /// cell or with L = 0.
+    fn cell_work_bound(&self) -> f64 {
+        let Some(cell) = &self.periodic else {
+            return 0.0;
+        };
+        if cell.velocity_gradient == nalgebra::Matrix3::zeros() {
+            return 0.0;
+        }
+        let l = &cell.velocity_gradient;
+        let power: f64 = (0..self.contacts.result.len())
+            .filter(|&k| self.contacts.result[k].overlap > 0.0)
+            .map(|k| {
+                self.contacts.result[k]
+                    .force
+                    .dot(&(l * self.branch_vector(k)))
+                    .abs()
+            })
+            .sum();
+        power * self.dt
+    }
+
+    /// The branch vector of pair k of the neighbour list, from the centroid
+    /// of i to that of j, through the periodic image when there is a cell:
+    /// `l = x_j + h n − x_i` (m).
+    pub fn branch_vector(&self, k: usize) -> Vector3<f64> {
+        let p = &self.particles;
+        let (i, j) = (
+            self.neighbours.pair_i[k] as usize,
+            self.neighbours.pair_j[k] as usize,
+        );
+        match &self.periodic {
+            Some(cell) => {
+                p.position[j] + cell.image_offset(&self.neighbours.pair_shift[k]) - p.position[i]
+            }
+            None => p.position[j] - p.position[i],
+        }
+    }
+
+    /// Rebuild the periodic neighbour list when due: wrap the positions
+    /// into the cell, build through the images, carry the history over.
+    fn refresh_periodic_neighbours(&mut self) -> Result<()> {
+        let Some(cell) = &self.periodic else {
+            return Ok(());
+        };
+        if !self
+            .neighbours
+            .needs_rebuild_periodic(&self.particles.position, cell)
+        {
+            return Ok(());
+        }
+        cell.wrap_all(&mut self.particles.position);
+        let old_i = std::mem::take(&mut self.neighbours.pair_i);
+        let old_j = std::mem::take(&mut self.neighbours.pair_j);
+        let p = &self.particles;
+        self.neighbours
+            .build_periodic(&p.position, &p.radius, cell)
+            .map_err(|e| FexdemError::Simulation(format!("step {}: {e}", self.step)))?;
+        self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
+        Ok(())
     }
 
     /// All forces and torques of step n at the current positions.
     fn compute_forces(&mut self) -> Result<()> {
+        self.refresh_periodic_neighbours()?;
         let p = &self.particles;
-        if self.neighbours.needs_rebuild(&p.position) {
+        if self.periodic.is_none() && self.neighbours.needs_rebuild(&p.position) {
             let old_i = std::mem::take(&mut self.neighbours.pair_i);
             let old_j = std::mem::take(&mut self.neighbours.pair_j);
             self.neighbours.build(&p.position, &p.radius);
@@ -269,6 +345,8 @@ impl DemSystem {
         let laws = &self.pair_laws;
         let dt = self.dt;
         let (pi, pj) = (&self.neighbours.pair_i, &self.neighbours.pair_j);
+        let shifts = &self.neighbours.pair_shift;
+        let cell = self.periodic.as_ref();
         if self.contacts.warm_normal.len() != self.contacts.history.len() {
             self.contacts.warm_normal = vec![Vector3::zeros(); self.contacts.history.len()];
         }
@@ -283,10 +361,22 @@ impl DemSystem {
                 let base = c * PAIR_CHUNK;
                 for k in 0..history.len() {
                     let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
+                    // Periodic: j's image `x_j + h n` and the branch to it.
+                    let image = cell.map(|c| {
+                        let offset = c.image_offset(&shifts[base + k]);
+                        (offset, p.position[j] + offset - p.position[i])
+                    });
                     let geometry = if p.is_sphere(i) && p.is_sphere(j) {
-                        sphere_pair(p, i, j)
+                        match image {
+                            Some((_, branch)) => sphere_pair_branch(p, i, j, branch),
+                            None => sphere_pair(p, i, j),
+                        }
                     } else {
-                        match ellipsoid_pair(&poses[i], &poses[j], &warm[k]) {
+                        let mut pose_j = poses[j];
+                        if let Some((offset, _)) = image {
+                            pose_j.center += offset;
+                        }
+                        match ellipsoid_pair(&poses[i], &pose_j, &warm[k]) {
                             Ok(g) => g,
                             Err(reason) => return Some((base + k, i, j, reason)),
                         }
@@ -301,10 +391,17 @@ impl DemSystem {
                     let velocity_i = p.velocity[i] + p.angular_velocity[i].cross(&arm_i);
                     let velocity_j = p.velocity[j] + p.angular_velocity[j].cross(&arm_j);
                     let mass_effective = effective_mass(p, i, j);
+                    // Periodic: fluctuating velocities plus the affine L l.
+                    let relative_velocity = match (cell, image) {
+                        (Some(c), Some((_, branch))) => {
+                            velocity_j - velocity_i + c.velocity_gradient * branch
+                        }
+                        _ => velocity_j - velocity_i,
+                    };
                     let kinematics = ContactKinematics {
                         overlap: g.overlap,
                         normal: g.normal,
-                        relative_velocity: velocity_j - velocity_i,
+                        relative_velocity,
                         radius_effective: g.radius_effective,
                         mass_effective,
                     };
@@ -485,7 +582,10 @@ impl DemSystem {
             let v = &p.velocity[i];
             let finite = x.iter().chain(v.iter()).all(|c| c.is_finite())
                 && p.angular_velocity[i].iter().all(|c| c.is_finite());
-            !finite || (0..3).any(|k| x[k] < lower[k] || x[k] > upper[k])
+            // A periodic cell has no outside: positions are wrapped.
+            let outside =
+                self.periodic.is_none() && (0..3).any(|k| x[k] < lower[k] || x[k] > upper[k]);
+            !finite || outside
         });
         if let Some(i) = bad {
             let x = p.position[i];
@@ -643,8 +743,20 @@ struct PairGeometry {
 /// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`.
 #[inline]
 fn sphere_pair(p: &Particles, i: usize, j: usize) -> Option<PairGeometry> {
+    sphere_pair_branch(p, i, j, p.position[j] - p.position[i])
+}
+
+/// [`sphere_pair`] with a given branch vector `x_j − x_i` (through the
+/// periodic image of j when there is one).
+#[inline]
+fn sphere_pair_branch(
+    p: &Particles,
+    i: usize,
+    j: usize,
+    branch: Vector3<f64>,
+) -> Option<PairGeometry> {
     let (ri, rj) = (p.radius[i], p.radius[j]);
-    let g = sphere_sphere(p.position[j] - p.position[i], ri, rj)?;
+    let g = sphere_sphere(branch, ri, rj)?;
     let arm_i = g.normal * (ri - 0.5 * g.overlap);
     Some(PairGeometry {
         overlap: g.overlap,
@@ -792,6 +904,7 @@ impl DemSystem {
             ),
             energy_budget: 0.0,
             poses: Vec::new(),
+            periodic: None,
         };
         system.initialise();
         system

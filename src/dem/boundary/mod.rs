@@ -1,5 +1,5 @@
-//! Boundaries of an RVE: planar walls and applied loads (and, later, the
-//! periodic cell).
+//! Boundaries of an RVE: planar walls, applied loads and the periodic cell.
 
 pub mod load;
+pub mod periodic;
 pub mod wall;
