@@ -68,7 +68,7 @@ impl NeighbourList {
     /// True when some particle has moved more than half the skin since the
     /// last build (or the list was never built).
     pub fn needs_rebuild(&self, position: &[Vector3<f64>]) -> bool {
-        if self.reference_position.len() != position.len() {
+        if self.reference_position.len() != position.len() || self.reference_cell.is_some() {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
@@ -112,8 +112,10 @@ impl NeighbourList {
             self.pair_i.extend(pi);
             self.pair_j.extend(pj);
         }
+        self.pair_shift.clear();
         self.reference_position.clear();
         self.reference_position.extend_from_slice(position);
+        self.reference_cell = None;
         self.builds += 1;
     }
 

@@ -205,6 +205,30 @@ impl DemSystem {
         }
     }
 
+    /// Full velocity of particle i at the force instant (m/s): with a
+    /// periodic cell `ṽ + L (x − x_c)`, else [`Self::velocity_now`].
+    pub fn full_velocity_now(&self, i: usize) -> Vector3<f64> {
+        let v = self.velocity_now(i);
+        match &self.periodic {
+            Some(cell) => cell.full_velocity(&self.particles.position[i], &v),
+            None => v,
+        }
+    }
+
+    /// Put the particles into the periodic cell `cell` (their velocities
+    /// become the fluctuating velocities ṽ, `boundary::periodic`): checks
+    /// the cell is thick enough for the broad phase (every perpendicular
+    /// width ≥ 2 (2 r_max + skin)) and wraps the positions into it; the
+    /// neighbour list is rebuilt at the next force evaluation.
+    pub fn set_periodic_cell(&mut self, cell: PeriodicCell) -> Result<()> {
+        let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
+        cell.check_thickness(2.0 * r_max + self.neighbours.skin)
+            .map_err(FexdemError::BadInput)?;
+        cell.wrap_all(&mut self.particles.position);
+        self.periodic = Some(cell);
+        Ok(())
+    }
+
     /// Angular velocity of particle i at the force instant (rad/s).
     pub fn angular_velocity_now(&self, i: usize) -> Vector3<f64> {
         if self.drift_pending {
