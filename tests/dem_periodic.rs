@@ -8,6 +8,7 @@ use common_dem::{quartz, seed};
 use fexdem::dem::boundary::periodic::PeriodicCell;
 use fexdem::dem::ellipsoid::{ellipsoid_contact, ContactResult, Ellipsoid, EllipsoidPose};
 use fexdem::dem::material::{effective_young, Damping, Material};
+use fexdem::dem::packing::{random_spheres_periodic, GenerateSpec};
 use fexdem::dem::particles::{ParticleSeed, Particles};
 use fexdem::dem::snapshot::StressOverrides;
 use fexdem::dem::system::DemSystem;
@@ -422,6 +423,55 @@ fn branch_with_overlap(
         }
     }
     u * near
+}
+
+/// The periodic generator: no two spheres overlap through any image
+/// (brute force over all pairs and the 27 nearest images), the centres fill
+/// the whole cell (some lie closer to a face than their radius, which the
+/// walled generator never allows), and the engine finds no contact.
+#[test]
+fn periodic_generator_gives_a_non_overlapping_periodic_packing() {
+    let side = 10.0 * R;
+    let spec = GenerateSpec {
+        count: 150,
+        radius_min: 0.6 * R,
+        radius_max: 0.9 * R,
+        lower: Vector3::zeros(),
+        upper: Vector3::repeat(side),
+        seed: 7,
+    };
+    let spheres = random_spheres_periodic(&spec).unwrap();
+    assert_eq!(spheres.len(), 150);
+    let cell = cube_cell(side);
+    for (a, &(x, r)) in spheres.iter().enumerate() {
+        assert!(x.iter().all(|&c| (0.0..side).contains(&c)));
+        for &(y, s) in &spheres[a + 1..] {
+            for n in 0..27 {
+                let shift = [n / 9 - 1, (n / 3) % 3 - 1, n % 3 - 1];
+                assert!((y + cell.image_offset(&shift) - x).norm() >= r + s);
+            }
+        }
+    }
+    let near_face = spheres
+        .iter()
+        .filter(|(x, r)| x.iter().any(|&c| c < *r || c > side - r))
+        .count();
+    assert!(near_face > 10, "only {near_face} spheres cut a face");
+    let seeds: Vec<ParticleSeed> = spheres
+        .iter()
+        .map(|&(x, r)| seed(x, r, Vector3::zeros()))
+        .collect();
+    let mut system = spheres_system(&seeds, cell);
+    system.evaluate_only().unwrap();
+    assert_eq!(system.contacts.touching(), 0);
+    assert!(
+        system.neighbours.pair_shift.iter().any(|s| *s != [0, 0, 0]),
+        "pairs through images are listed"
+    );
+}
+
+fn spheres_system(seeds: &[ParticleSeed], cell: PeriodicCell) -> DemSystem {
+    spheres(&quartz(Damping::Ratio(0.1)), seeds, Some(cell), 1e-7)
 }
 
 /// A cell thinner than twice the broad-phase cutoff stops with a message

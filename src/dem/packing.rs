@@ -106,6 +106,103 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
     Ok(sort_along_cells(placed, spec.lower, cell))
 }
 
+/// Centres and radii of `count` spheres that do not overlap in the
+/// rectangular **periodic** cell `[lower, upper)` (m): centres uniform in
+/// the whole cell (no wall gap), overlap tested against the nearest image
+/// along each axis (`d_k − L_k round(d_k / L_k)`, exact for a box), radii
+/// as in [`random_spheres`]. Fails when an edge is below two diameters
+/// `4 r_max` (a sphere would meet its own images; the engine needs more,
+/// see `PeriodicCell::check_thickness`) or the cell is too full.
+pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
+    let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
+    let mut radii: Vec<f64> = (0..spec.count)
+        .map(|_| {
+            if spec.radius_max > spec.radius_min {
+                rng.random_range(spec.radius_min..=spec.radius_max)
+            } else {
+                spec.radius_min
+            }
+        })
+        .collect();
+    radii.sort_by(|a, b| b.total_cmp(a));
+    let extent = spec.upper - spec.lower;
+    let r_max = radii.first().copied().unwrap_or(spec.radius_max);
+    if let Some(k) = (0..3).find(|&k| !(extent[k] >= 4.0 * r_max)) {
+        return Err(FexdemError::BadInput(format!(
+            "[particles] generate: periodic cell edge {:.4e} m along axis {k} is below two particle diameters {:.4e} m",
+            extent[k],
+            4.0 * r_max
+        )));
+    }
+    let cell = 2.0 * r_max;
+    let dims = [0, 1, 2].map(|k| ((extent[k] / cell).floor() as usize).max(1));
+    let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
+        [0, 1, 2].map(|k| {
+            ((((x[k] - spec.lower[k]) / extent[k]) * dims[k] as f64) as usize).min(dims[k] - 1)
+        })
+    };
+    // The distinct cells c − 1, c, c + 1 (mod n) along one axis.
+    let around = |c: usize, n: usize| -> ([usize; 3], usize) {
+        match n {
+            1 => ([0, 0, 0], 1),
+            2 => ([0, 1, 0], 2),
+            _ => ([(c + n - 1) % n, c, (c + 1) % n], 3),
+        }
+    };
+    let nearest_image = |d: Vector3<f64>| -> Vector3<f64> {
+        Vector3::from_fn(|k, _| d[k] - extent[k] * (d[k] / extent[k]).round())
+    };
+    let mut grid: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let mut placed: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(spec.count);
+    for (n, &r) in radii.iter().enumerate() {
+        let mut done = false;
+        for _ in 0..ATTEMPTS_PER_PARTICLE {
+            let x = Vector3::from_fn(|k, _| spec.lower[k] + rng.random_range(0.0..extent[k]));
+            let c = cell_of(&x);
+            let mut free = true;
+            let ([xs, ys, zs], [nx, ny, nz]) = {
+                let (a, b, z) = (
+                    around(c[0], dims[0]),
+                    around(c[1], dims[1]),
+                    around(c[2], dims[2]),
+                );
+                ([a.0, b.0, z.0], [a.1, b.1, z.1])
+            };
+            'search: for &i in &xs[..nx] {
+                for &j in &ys[..ny] {
+                    for &k in &zs[..nz] {
+                        for &m in &grid[(i * dims[1] + j) * dims[2] + k] {
+                            let (y, s) = placed[m as usize];
+                            if nearest_image(x - y).norm_squared() < (r + s) * (r + s) {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                grid[(c[0] * dims[1] + c[1]) * dims[2] + c[2]].push(placed.len() as u32);
+                placed.push((x, r));
+                done = true;
+                break;
+            }
+        }
+        if !done {
+            let solid: f64 = placed
+                .iter()
+                .map(|(_, r)| super::shape::sphere_volume(*r))
+                .sum();
+            return Err(FexdemError::BadInput(format!(
+                "[particles] generate: could place only {n} of {} spheres in the periodic cell (solid fraction {:.3} reached); enlarge the cell or reduce `n`",
+                spec.count,
+                solid / (extent.x * extent.y * extent.z)
+            )));
+        }
+    }
+    Ok(sort_along_cells(placed, spec.lower, cell))
+}
+
 /// `count` rotations uniformly distributed on SO(3) (Shoemake's method:
 /// `q = (sqrt(1−u₁) sin 2πu₂, sqrt(1−u₁) cos 2πu₂, sqrt(u₁) sin 2πu₃,
 /// sqrt(u₁) cos 2πu₃)` with u uniform in [0, 1)³), seeded. The stream is
