@@ -127,7 +127,7 @@ pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>,
     radii.sort_by(|a, b| b.total_cmp(a));
     let extent = spec.upper - spec.lower;
     let r_max = radii.first().copied().unwrap_or(spec.radius_max);
-    if let Some(k) = (0..3).find(|&k| !(extent[k] >= 4.0 * r_max)) {
+    if let Some(k) = (0..3).find(|&k| extent[k].is_nan() || extent[k] < 4.0 * r_max) {
         return Err(FexdemError::BadInput(format!(
             "[particles] generate: periodic cell edge {:.4e} m along axis {k} is below two particle diameters {:.4e} m",
             extent[k],
