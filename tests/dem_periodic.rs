@@ -67,6 +67,55 @@ fn particle_crossing_a_face_reenters_on_the_opposite_face() {
     assert_eq!(system.particles.velocity[0], v);
 }
 
+/// Lees–Edwards: in simple shear `v_x = γ̇ (y − y_c)` a particle with the
+/// fluctuating velocity ṽ = (0, v_y, 0) leaving through the top face
+/// re-enters through the bottom one shifted in x by the cell's offset γ H
+/// (γ = γ̇ t) and with its full x velocity lowered by γ̇ H — the image
+/// velocity. The continuous trajectory
+/// `x = x₀ + γ̇ [(y₀ − y_c) t + v_y t²/2]`, `y = y₀ + v_y t` is reproduced
+/// to round-off (the midpoint drift is exact here).
+#[test]
+fn lees_edwards_image_position_and_velocity() {
+    let side = 10.0 * R;
+    let rate = 200.0;
+    let mut cell = cube_cell(side);
+    cell.velocity_gradient[(0, 1)] = rate;
+    let centre = cell.centre();
+    let (x0, vy) = (Vector3::new(5.0 * R, 8.0 * R, 5.0 * R), 2.0);
+    let dt = 1e-6;
+    let mut system = spheres(
+        &quartz(Damping::Ratio(0.1)),
+        &[seed(x0, R, Vector3::new(0.0, vy, 0.0))],
+        Some(cell),
+        dt,
+    );
+    let steps = 2000; // y travels 4 mm: through the top face
+    for _ in 0..=steps {
+        system.step().unwrap();
+    }
+    let t = dt * steps as f64;
+    let y = x0.y + vy * t;
+    let x = x0.x + rate * ((x0.y - centre.y) * t + 0.5 * vy * t * t);
+    assert!(y > side, "the particle must have crossed the top face");
+    let gamma = rate * t;
+    let expected = Vector3::new(x - gamma * side, y - side, x0.z);
+    let cell = system.periodic.as_ref().unwrap();
+    // x may in turn have wrapped through the x faces: compare modulo the x edge.
+    let mut got = system.particles.position[0];
+    got.x -= side * ((got.x - expected.x) / side).round();
+    assert!(
+        (got - expected).norm() < 1e-12 * side,
+        "{got} vs {expected}"
+    );
+    let full_unwrapped = rate * (y - centre.y);
+    let full = system.full_velocity_now(0);
+    assert!(
+        (full.x - (full_unwrapped - rate * side)).abs() < 1e-12 * rate * side,
+        "{full}"
+    );
+    assert!((cell.h[(0, 1)] - gamma * side).abs() < 1e-12 * side);
+}
+
 /// The same touching pair, once across the x faces of the cell and once
 /// inside it, and once in open space with the full velocities
 /// v = ṽ + L (x − x_c): the force is the same to round-off, with L ≠ 0 and

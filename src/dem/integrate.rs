@@ -213,13 +213,15 @@ pub fn drift(particles: &mut Particles, dt: f64) {
 }
 
 /// The drift in a periodic cell deformed over the step by the map
-/// `A = exp(Δt L)` about its centre `x_c`: `x_{n+1} = x_c + A (x_n − x_c)
-/// + Δt ṽ_{n+1/2}` with the stored fluctuating velocity ṽ
-/// (`boundary::periodic` module doc); orientations as in [`drift`].
+/// `A = exp(Δt L)` about its centre `x_c`, with the half-step map
+/// `B = exp(Δt L / 2)`: `x_{n+1} = x_c + A (x_n − x_c) + Δt B ṽ_{n+1/2}`,
+/// ṽ the stored fluctuating velocity (`boundary::periodic` module doc);
+/// orientations as in [`drift`].
 pub fn drift_convected(
     particles: &mut Particles,
     dt: f64,
     map: &Matrix3<f64>,
+    half_map: &Matrix3<f64>,
     centre: &Vector3<f64>,
 ) {
     let Particles {
@@ -228,7 +230,7 @@ pub fn drift_convected(
     position
         .par_iter_mut()
         .zip(velocity.par_iter())
-        .for_each(|(x, v)| *x = centre + map * (*x - centre) + v * dt);
+        .for_each(|(x, v)| *x = centre + map * (*x - centre) + half_map * (v * dt));
     turn_orientations(particles, dt);
 }
 

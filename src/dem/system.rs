@@ -141,8 +141,15 @@ impl DemSystem {
             match &mut self.periodic {
                 Some(cell) => {
                     let centre = cell.centre();
+                    let half_map = cell.step_map(0.5 * self.dt);
                     let map = cell.advance(self.dt);
-                    integrate::drift_convected(&mut self.particles, self.dt, &map, &centre);
+                    integrate::drift_convected(
+                        &mut self.particles,
+                        self.dt,
+                        &map,
+                        &half_map,
+                        &centre,
+                    );
                 }
                 None => integrate::drift(&mut self.particles, self.dt),
             }

@@ -21,14 +21,17 @@
 //! for the fluctuation:
 //!
 //! `ṽ_{n+1/2} = (1 − αΔt/2)/(1 + αΔt/2) ṽ_{n−1/2} + Δt/(1 + αΔt/2) (F_n/m + g)`,
-//! `x_{n+1} = x_c + A (x_n − x_c) + Δt ṽ_{n+1/2}`.
+//! `x_{n+1} = x_c + A (x_n − x_c) + Δt B ṽ_{n+1/2}`, `B = exp(Δt L / 2)`.
 //!
 //! So the affine part is imposed kinematically (it carries no inertia, the
 //! usual quasi-static choice: the SLLOD term −m L ṽ and the affine
 //! acceleration m L² x are left out), the background damping α acts on ṽ
 //! only (a sheared cell at rest is not damped toward zero full velocity),
-//! and in fractional coordinates `s_{n+1} = s_n + Δt h_{n+1}⁻¹ ṽ_{n+1/2}`:
-//! a particle with ṽ = 0 keeps its fractional coordinates, i.e. follows
+//! and in fractional coordinates the drift is the midpoint rule
+//! `s_{n+1} = s_n + Δt h_{n+1/2}⁻¹ ṽ_{n+1/2}` of `ds/dt = h⁻¹ ṽ`
+//! (second order, like eq. 29; `h_{n+1} h_{n+1/2}⁻¹ = B`): exact for a
+//! constant ṽ in simple shear (L² = 0), i.e. the Lees–Edwards trajectory.
+//! A particle with ṽ = 0 keeps its fractional coordinates, i.e. follows
 //! `x − x_c = F (x₀ − x_c)` with `F = Π exp(Δt L_k)` (= exp(L t) for a
 //! constant L), the same F as the cell's, `h = F h₀`. Changing L between
 //! steps keeps ṽ (the affine field is a kinematic driver).
