@@ -203,3 +203,29 @@ fn brute_force_contacts(system: &DemSystem) -> usize {
     }
     count
 }
+
+/// Compressing a gas that starts at rest: all its kinetic energy comes
+/// from the work of the cell, which the energy guard must count (without
+/// it the budget is zero and the first collision would stop the run).
+#[test]
+fn compression_from_rest_does_not_trip_the_energy_guard() {
+    let mut system = gas(0.5, 0.3, 0.0, 2e-7);
+    system.periodic.as_mut().unwrap().velocity_gradient = -600.0 * Matrix3::identity();
+    let mut steps = 0;
+    while system.contacts.touching() == 0 && steps < 8000 {
+        system.step().unwrap();
+        steps += 1;
+    }
+    assert!(
+        system.contacts.touching() > 0,
+        "the compression made contacts"
+    );
+    for _ in 0..300 {
+        system.step().unwrap();
+    }
+    system.periodic.as_mut().unwrap().velocity_gradient = Matrix3::zeros();
+    for _ in 0..500 {
+        system.step().unwrap();
+    }
+    assert!(system.kinetic_energy() > 0.0, "and stirred the gas");
+}
