@@ -239,6 +239,13 @@ fn simple_cubic_lattice_stress_is_the_closed_form() {
             (t.bagi - t.weber).norm() <= 1e-12 * t.weber.norm(),
             "{name}: Bagi = Weber"
         );
+        let want = Matrix3::identity() * expected;
+        eprintln!(
+            "lattice ({name}): sigma_xx {:.6e} Pa, closed form {expected:.6e} Pa, |weber - closed| / |closed| = {:.2e}, |bagi - weber| = {:.1e} Pa",
+            t.weber[(0, 0)],
+            (t.weber - want).norm() / want.norm(),
+            (t.bagi - t.weber).norm()
+        );
         // Every particle is in equilibrium: no net force.
         for f in &system.particles.force {
             assert!(f.norm() < 1e-9 * force);
@@ -284,6 +291,18 @@ fn homogeneous_gradient_carries_particles_affinely() {
     let cell = system.periodic.as_ref().unwrap();
     assert!((cell.h - f * h0).norm() < 1e-12 * side);
     assert!((cell.centre() - centre).norm() < 1e-12 * side);
+    let worst = system
+        .particles
+        .position
+        .iter()
+        .zip(&x0)
+        .map(|(x, x0)| (x - (centre + f * (x0 - centre))).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "affine: |F - I| = {:.3}, max |x - F x0| / side = {:.2e}",
+        (f - Matrix3::identity()).norm(),
+        worst / side
+    );
     for (x, x0) in system.particles.position.iter().zip(&x0) {
         let affine = centre + f * (x0 - centre);
         assert!((x - affine).norm() < 1e-12 * side, "{x} vs {affine}");
@@ -307,6 +326,10 @@ fn colliding_gas_conserves_momentum_and_is_deterministic() {
         assert!(
             collisions > 20,
             "shear {shear}: only {collisions} contacts through images"
+        );
+        eprintln!(
+            "gas, shear {shear}: |Δp| / Σ m|v| = {:.2e}, {collisions} step-contacts through images",
+            (p1 - p0).norm() / scale
         );
         assert!(
             (p1 - p0).norm() < 1e-12 * scale,
@@ -536,4 +559,110 @@ fn too_thin_a_cell_is_refused() {
     );
     let err = system.step().unwrap_err().to_string();
     assert!(err.contains("too thin") && err.contains("widths"), "{err}");
+}
+
+/// A gas of 27 ellipsoids colliding through the faces of a sheared cell:
+/// Σ m ṽ conserved to 1e-12, every pair whose bounding spheres overlap
+/// through an image is in the neighbour list (brute force), and the run is
+/// bit-identical on one and two threads.
+#[test]
+fn ellipsoid_gas_in_a_sheared_cell() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let side = 7.5 * R;
+            let mut cell = cube_cell(side);
+            cell.velocity_gradient[(0, 2)] = 200.0;
+            let material = quartz(Damping::Ratio(0.2));
+            let axes = Vector3::new(0.9 * R, 0.7 * R, 0.5 * R);
+            let mut particles = Particles::default();
+            let mut k = 0usize;
+            for a in 0..3 {
+                for b in 0..3 {
+                    for c in 0..3 {
+                        k += 1;
+                        let u = |m: usize| ((k * m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
+                        let x = Vector3::new(a as f64 + 0.5, b as f64 + 0.5, c as f64 + 0.5)
+                            * (side / 3.0);
+                        let mut s = seed(x, axes.x, Vector3::new(u(3), u(7), u(11)) * 4.0);
+                        s.orientation = UnitQuaternion::from_euler_angles(
+                            u(13) * 6.0,
+                            u(17) * 3.0,
+                            u(19) * 6.0,
+                        );
+                        s.angular_velocity = Vector3::new(u(23), u(29), u(31)) * 200.0;
+                        particles
+                            .push_ellipsoid(&s, axes, material.density)
+                            .unwrap();
+                    }
+                }
+            }
+            let mut system = DemSystem::new(particles, vec![material], Vec::new(), 2e-7);
+            system.set_periodic_cell(cell).unwrap();
+            let momentum = |s: &DemSystem| -> Vector3<f64> {
+                (0..s.particles.len())
+                    .map(|i| s.particles.velocity[i] * s.particles.mass[i])
+                    .sum()
+            };
+            let p0 = momentum(&system);
+            let scale: f64 = (0..system.particles.len())
+                .map(|i| system.particles.velocity[i].norm() * system.particles.mass[i])
+                .sum();
+            let mut through_images = 0;
+            for n in 0..6000 {
+                system.step().unwrap();
+                through_images += (0..system.contacts.result.len())
+                    .filter(|&q| {
+                        system.contacts.result[q].overlap > 0.0
+                            && system.neighbours.pair_shift[q] != [0, 0, 0]
+                    })
+                    .count();
+                if n % 500 == 0 {
+                    assert_bounding_pairs_listed(&system);
+                }
+            }
+            assert!((momentum(&system) - p0).norm() < 1e-12 * scale);
+            (
+                system.particles.position.clone(),
+                system.particles.orientation.clone(),
+                through_images,
+            )
+        })
+    };
+    let one = run(1);
+    let two = run(2);
+    eprintln!("ellipsoid gas: {} step-contacts through images", one.2);
+    assert!(one.2 > 10, "only {} step-contacts through images", one.2);
+    assert_eq!(one.0, two.0);
+    assert_eq!(one.1, two.1);
+}
+
+/// Every pair whose bounding spheres overlap through some image is listed.
+fn assert_bounding_pairs_listed(system: &DemSystem) {
+    let p = &system.particles;
+    let cell = system.periodic.as_ref().unwrap();
+    let listed: std::collections::HashSet<(u32, u32)> = system
+        .neighbours
+        .pair_i
+        .iter()
+        .zip(&system.neighbours.pair_j)
+        .map(|(&i, &j)| (i, j))
+        .collect();
+    for i in 0..p.len() {
+        for j in i + 1..p.len() {
+            for n in 0..27 {
+                let shift = [n / 9 - 1, (n / 3) % 3 - 1, n % 3 - 1];
+                let l = p.position[j] + cell.image_offset(&shift) - p.position[i];
+                if l.norm() < p.radius[i] + p.radius[j] {
+                    assert!(
+                        listed.contains(&(i as u32, j as u32)),
+                        "pair {i} {j} through {shift:?} missed"
+                    );
+                }
+            }
+        }
+    }
 }

@@ -224,6 +224,11 @@ pub fn drift_convected(
     half_map: &Matrix3<f64>,
     centre: &Vector3<f64>,
 ) {
+    if *map == Matrix3::identity() && *half_map == Matrix3::identity() {
+        // L = 0 (or below round-off): the plain drift, without the
+        // round-off of going through the centre.
+        return drift(particles, dt);
+    }
     let Particles {
         position, velocity, ..
     } = particles;
