@@ -56,6 +56,15 @@
 //! The minimum image is unique and found by rounding fractional
 //! differences when every width `w_k ≥ 2 (2 r_max + skin)`
 //! ([`PeriodicCell::check_thickness`]); a thinner cell stops the run.
+//!
+//! Guards: NaN/Inf, overlap and time-step checks are unchanged; the
+//! "left the domain" check is skipped (a cell has no outside). Stress
+//! (`dem::snapshot`): branch vectors through the images, `V = det h`,
+//! `x0` = the centre, no external contacts, so Bagi = Weber.
+//!
+//! Not covered: walls inside a periodic cell (they are not wrapped, and
+//! the cell is periodic along all three axes), per-particle image counters
+//! (unwrapped trajectories), the SLLOD inertia terms of the affine field.
 
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
