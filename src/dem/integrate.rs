@@ -203,16 +203,49 @@ fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 /// The drift: positions and orientations to step n+1.
 pub fn drift(particles: &mut Particles, dt: f64) {
     let Particles {
-        position,
-        orientation,
-        velocity,
-        angular_velocity,
-        ..
+        position, velocity, ..
     } = particles;
     position
         .par_iter_mut()
         .zip(velocity.par_iter())
         .for_each(|(x, v)| *x += v * dt);
+    turn_orientations(particles, dt);
+}
+
+/// The drift in a periodic cell deformed over the step by the map
+/// `A = exp(Δt L)` about its centre `x_c`, with the half-step map
+/// `B = exp(Δt L / 2)`: `x_{n+1} = x_c + A (x_n − x_c) + Δt B ṽ_{n+1/2}`,
+/// ṽ the stored fluctuating velocity (`boundary::periodic` module doc);
+/// orientations as in [`drift`].
+pub fn drift_convected(
+    particles: &mut Particles,
+    dt: f64,
+    map: &Matrix3<f64>,
+    half_map: &Matrix3<f64>,
+    centre: &Vector3<f64>,
+) {
+    if *map == Matrix3::identity() && *half_map == Matrix3::identity() {
+        // L = 0 (or below round-off): the plain drift, without the
+        // round-off of going through the centre.
+        return drift(particles, dt);
+    }
+    let Particles {
+        position, velocity, ..
+    } = particles;
+    position
+        .par_iter_mut()
+        .zip(velocity.par_iter())
+        .for_each(|(x, v)| *x = centre + map * (*x - centre) + half_map * (v * dt));
+    turn_orientations(particles, dt);
+}
+
+/// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised.
+fn turn_orientations(particles: &mut Particles, dt: f64) {
+    let Particles {
+        orientation,
+        angular_velocity,
+        ..
+    } = particles;
     orientation
         .par_iter_mut()
         .zip(angular_velocity.par_iter())
