@@ -77,14 +77,17 @@ fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
     )
 }
 
-/// Force chains: one line from centroid to centroid per touching pair.
+/// Force chains: one line from centroid to centroid per touching pair
+/// (in a periodic cell, to the image of the second particle the contact
+/// goes through, so a chain across a face is not drawn across the cell).
 fn write_contacts(path: &Path, system: &DemSystem) -> Result<()> {
     let p = &system.particles;
     let (mut a, mut b, mut normal, mut force) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (k, r) in system.contacts.result.iter().enumerate() {
         if r.overlap > 0.0 {
-            a.push(p.position[system.neighbours.pair_i[k] as usize]);
-            b.push(p.position[system.neighbours.pair_j[k] as usize]);
+            let start = p.position[system.neighbours.pair_i[k] as usize];
+            a.push(start);
+            b.push(start + system.branch_vector(k));
             normal.push(r.normal_force);
             force.push(r.force);
         }
