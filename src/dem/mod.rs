@@ -13,5 +13,6 @@ pub mod particles;
 pub mod scenario;
 pub mod shape;
 pub mod snapshot;
+pub mod stability;
 pub mod system;
 pub mod timestep;

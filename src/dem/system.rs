@@ -239,6 +239,9 @@ impl DemSystem {
         self.pair_forces()?;
         self.wall_forces();
         self.accumulate()?;
+        if self.step.is_multiple_of(super::stability::CHECK_EVERY) {
+            super::stability::check_particle_stability(self)?;
+        }
         if self.step == 0 && !self.drift_pending {
             self.energy_budget += self.initial_elastic_energy();
         }

@@ -1,0 +1,166 @@
+//! Explicit stability of each particle against the sum of its contacts.
+//!
+//! The per-contact limit of `system::accumulate` (Δt ≤ 0.3 · 2 sqrt(m*/k_n)
+//! for the stiffest contact) ignores two things that matter in a stiff,
+//! heavily damped packing: a particle feels the *sum* of its contacts, and
+//! the viscous normal damping `c_n = 2 ξ_n sqrt(m* k_n)` is explicit (it uses
+//! the half-step velocity `v_{n−1/2}`).
+//!
+//! For one degree of freedom `m ẍ = −k x − c ẋ` the scheme of eq. (29),
+//! `v_{n+1/2} = v_{n−1/2} + Δt (−k x_n − c v_{n−1/2})/m`,
+//! `x_{n+1} = x_n + Δt v_{n+1/2}`, has the amplification matrix
+//! `[[1 − A, 1 − B], [−A, 1 − B]]` in `(x, Δt v)`, with
+//! `A = Δt² k/m`, `B = Δt c/m`: trace `2 − A − B`, determinant `1 − B`.
+//! By the Jury conditions it is stable iff `B ≤ 2` and `A + 2B ≤ 4`
+//! (for a single contact on a fixed body, `B = 2ξ sqrt(A)`, this is the
+//! known `Δt ≤ (2/ω)(sqrt(1+ξ²) − ξ)`). For a particle whose neighbours are
+//! held fixed, its contacts add: with `g = (n, r × n)` the normal direction
+//! of contact c in the particle's 6 degrees of freedom (r the arm from the
+//! centroid to the contact point), the mass-normalised stiffness is
+//! `Σ_c k_c M^{-1/2} g gᵀ M^{-1/2}`, whose largest eigenvalue is at most its
+//! trace `Σ_c k_c w_c`, `w_c = 1/m + (r × n)ᵀ J⁻¹ (r × n)` (1/kg); the same
+//! holds for the damping. So
+//!
+//! `A_p = Δt² Σ_c k_c w_c`,  `B_p = Δt Σ_c c_c w_c`
+//!
+//! bound the particle's own modes. A run stops when `A_p + 2 B_p` exceeds
+//! [`PARTICLE_STABILITY_LIMIT`] = 2, half the limit 4, which leaves room for
+//! neighbours that move in antiphase (a light grain between two others of
+//! equal mass doubles both terms).
+//!
+//! Why it matters (issue 4): in the 200-ellipsoid oedometer at 2.5 MPa
+//! (dt = 5e-7 s, ξ = 0.85) every single contact passed the per-contact limit
+//! (ω Δt ≈ 0.55), but small grains with five stiff contacts reached
+//! `B_p ≈ 2.8`, `A_p + 2 B_p ≈ 6`: their contact overlaps then alternated
+//! by ±1e-6 m from one step to the next (the period-2 mode of an unstable
+//! explicit damper), the kinetic energy grew ×30 within 3,000 steps and the
+//! jammed packing collapsed from Z = 4.1 to Z = 1.3 while the top wall kept
+//! moving down. The narrow phase was exact throughout (normals turned
+//! ≲ 1e-3 rad per step, overlaps far inside its validity range).
+
+use super::system::DemSystem;
+use crate::error::{FexdemError, Result};
+use nalgebra::Vector3;
+
+/// Largest `A_p + 2 B_p` of a particle (see the module doc; the scheme is
+/// unstable beyond 4).
+pub const PARTICLE_STABILITY_LIMIT: f64 = 2.0;
+/// Steps between checks: stiffness and damping change slowly compared with
+/// the growth of an unstable mode (thousands of steps in the oedometer).
+pub const CHECK_EVERY: u64 = 16;
+
+/// Stability sums of one particle: `Σ k w` (1/s²) and `Σ c w` (1/s).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StabilitySums {
+    pub stiffness: f64,
+    pub damping: f64,
+    pub contacts: u32,
+}
+
+impl StabilitySums {
+    /// `A_p + 2 B_p` at the step `dt` (s).
+    pub fn measure(&self, dt: f64) -> f64 {
+        dt * dt * self.stiffness + 2.0 * dt * self.damping
+    }
+
+    /// The largest Δt (s) with `A_p + 2 B_p ≤ limit`: the positive root of
+    /// `Δt² Σkw + 2 Δt Σcw = limit`.
+    pub fn largest_step(&self, limit: f64) -> f64 {
+        let (a, b) = (self.stiffness, self.damping);
+        if a <= 0.0 {
+            return if b > 0.0 {
+                limit / (2.0 * b)
+            } else {
+                f64::INFINITY
+            };
+        }
+        (limit / ((b * b + a * limit).sqrt() + b)).max(0.0)
+    }
+}
+
+/// `w = 1/m + (r × n)ᵀ J⁻¹ (r × n)` (1/kg) of particle `i` for a normal
+/// force along `normal` applied at `point`.
+fn normal_mobility(
+    system: &DemSystem,
+    i: usize,
+    point: &Vector3<f64>,
+    normal: &Vector3<f64>,
+) -> f64 {
+    let p = &system.particles;
+    let lever = (point - p.position[i]).cross(normal);
+    let body = p.orientation[i].inverse_transform_vector(&lever);
+    let inertia = p.inertia[i];
+    1.0 / p.mass[i]
+        + body.x * body.x / inertia.x
+        + body.y * body.y / inertia.y
+        + body.z * body.z / inertia.z
+}
+
+/// Stability sums of every particle from this step's contact results
+/// (fixed particles get zero).
+pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
+    let p = &system.particles;
+    let n_materials = system.materials.len();
+    let mut sums = vec![StabilitySums::default(); p.len()];
+    let mut add = |i: usize, k: f64, c: f64, point: &Vector3<f64>, normal: &Vector3<f64>| {
+        if p.fixed[i] {
+            return;
+        }
+        let w = normal_mobility(system, i, point, normal);
+        let s = &mut sums[i];
+        s.stiffness += k * w;
+        s.damping += c * w;
+        s.contacts += 1;
+    };
+    for (k, r) in system.contacts.result.iter().enumerate() {
+        if r.overlap <= 0.0 {
+            continue;
+        }
+        let (i, j) = (
+            system.neighbours.pair_i[k] as usize,
+            system.neighbours.pair_j[k] as usize,
+        );
+        let law = &system.pair_laws[p.material[i] * n_materials + p.material[j]];
+        let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
+        add(i, r.normal_stiffness, c, &r.point, &r.normal);
+        add(j, r.normal_stiffness, c, &r.point, &r.normal);
+    }
+    let n_walls = system.walls.len();
+    for (slot, r) in system.wall_results.iter().enumerate() {
+        if r.overlap <= 0.0 {
+            continue;
+        }
+        let (i, w) = (slot / n_walls, slot % n_walls);
+        let law = &system.wall_laws[w * n_materials + p.material[i]];
+        let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
+        add(i, r.normal_stiffness, c, &r.point, &r.normal);
+    }
+    sums
+}
+
+/// Stop the run when a particle is beyond [`PARTICLE_STABILITY_LIMIT`]
+/// (unless `force_dt`), naming it, its sums and the largest safe Δt.
+pub fn check_particle_stability(system: &DemSystem) -> Result<()> {
+    if system.force_dt {
+        return Ok(());
+    }
+    let dt = system.dt;
+    let worst = stability_sums(system)
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| (i, s, s.measure(dt)))
+        .max_by(|a, b| a.2.total_cmp(&b.2));
+    match worst {
+        Some((i, s, measure)) if measure > PARTICLE_STABILITY_LIMIT => {
+            Err(FexdemError::Simulation(format!(
+                "step {}: particle {i} is beyond the explicit stability limit: its {} contacts give A = dt² Σ k_n w = {:.3}, B = dt Σ c_n w = {:.3} (c_n = 2 ξ_n sqrt(m* k_n) the normal damping, w = 1/m + (r×n)·J⁻¹(r×n)), A + 2B = {measure:.3} > {PARTICLE_STABILITY_LIMIT} (the central-difference scheme with the half-step damping velocity is unstable beyond 4). Reduce [run] dt to at most {:.3e} s (or the damping ratio), or set force_dt = true",
+                system.step,
+                s.contacts,
+                dt * dt * s.stiffness,
+                dt * s.damping,
+                s.largest_step(PARTICLE_STABILITY_LIMIT),
+            )))
+        }
+        _ => Ok(()),
+    }
+}
