@@ -64,6 +64,29 @@
 //! `A - B`) the minimum is unique near the contact and equals the minimum
 //! translation distance; DEM overlaps (1e-8 to 1e-5 m on mm grains) are
 //! far inside this range.
+//!
+//! # Finding: the oedometer collapse at 2.5 MPa was the time step, not the narrow phase
+//!
+//! Driven beyond 12 % axial strain at dt = 5e-7 s, the 200-ellipsoid
+//! oedometer (`rve/ellipsoid_oedometer.toml`, ξ = 0.85) jammed, reached
+//! σ_zz = −2.35 MPa (Z = 4.1) and then lost most contacts within ~3,000
+//! steps (Z → 1.3, kinetic energy ×30). A step-by-step dump of every contact
+//! (normal turn and overlap change per step, by pair) showed the narrow
+//! phase sound up to the collapse: normals turned ≲ 1.4e-3 rad per step,
+//! overlaps ≤ 2.4e-5 m (≤ 3 % of the validity limit `c_A²/a_A + c_B²/a_B`
+//! above), no failure, no contact lost at a finite overlap (> 2e-6 m) from
+//! one step to the next. What it showed instead were
+//! pairs whose overlap alternated between 1.2e-5 and 1.4e-5 m from one step
+//! to the next — the period-2 mode of an unstable explicit integrator —
+//! at small grains with five stiff contacts. Each contact passed the
+//! per-contact limit (ω Δt ≈ 0.55 < 0.6), but the explicit normal damping
+//! `c_n = 2 ξ sqrt(m* k_n)` and the stiffnesses of all contacts of a grain
+//! add: `B = Δt Σ c_n/m ≈ 2.8`, `A + 2B ≈ 6`, beyond the limit
+//! `A + 2B ≤ 4` of the scheme (`crate::dem::stability`, which now stops such
+//! a run and names the Δt that is safe). With dt = 2e-7 s the same bed
+//! stiffens smoothly to −10 MPa at 14.6 % without losing a contact. No
+//! sign of a warm start on a wrong root (the normals stayed continuous),
+//! of a `Failed` pair (it stops the run) or of the wall contacts.
 
 pub mod contact;
 pub mod curvature;
