@@ -23,10 +23,13 @@
 //!
 //! `A_p = Δt² Σ_c k_c w_c`,  `B_p = Δt Σ_c c_c w_c`
 //!
-//! bound the particle's own modes. A run stops when `A_p + 2 B_p` exceeds
-//! [`PARTICLE_STABILITY_LIMIT`] = 2, half the limit 4, which leaves room for
-//! neighbours that move in antiphase (a light grain between two others of
-//! equal mass doubles both terms).
+//! bound the particle's own modes from above. A run stops when
+//! `A_p + 2 B_p` exceeds [`PARTICLE_STABILITY_LIMIT`] = 3.6, 10 % below the
+//! limit 4. The margin is small on purpose: the trace over-estimates the
+//! largest mode when the contacts of a grain point in different directions
+//! (in the oedometer below, overlaps did not oscillate yet at a measure of
+//! 4.7 and did at 5.7), and the paper's own settings (dt = 5e-7 s, ξ = 0.85)
+//! put grains of a bed at rest under gravity at ~2 (`rve/impact.toml`).
 //!
 //! Why it matters (issue 4): in the 200-ellipsoid oedometer at 2.5 MPa
 //! (dt = 5e-7 s, ξ = 0.85) every single contact passed the per-contact limit
@@ -44,7 +47,7 @@ use nalgebra::Vector3;
 
 /// Largest `A_p + 2 B_p` of a particle (see the module doc; the scheme is
 /// unstable beyond 4).
-pub const PARTICLE_STABILITY_LIMIT: f64 = 2.0;
+pub const PARTICLE_STABILITY_LIMIT: f64 = 3.6;
 /// Steps between checks: stiffness and damping change slowly compared with
 /// the growth of an unstable mode (thousands of steps in the oedometer).
 pub const CHECK_EVERY: u64 = 16;
