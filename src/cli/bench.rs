@@ -126,8 +126,9 @@ fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
         write_file(path, &packing_text(&system.particles))?;
     }
     // The reference sphere bed of an ellipsoid bench, settled before timing.
-    let mut reference = match aspect {
-        Some(_) => {
+    let mut reference = match (aspect, &args.sphere_input) {
+        (Some(_), Some(path)) => Some(bed_system(&read_packing(path, 0)?)?),
+        (Some(_), None) => {
             if !args.json {
                 eprintln!(
                     "fexdem bench: settling the reference bed of {} spheres ...",
@@ -136,8 +137,11 @@ fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
             }
             Some(bed_system(&settled_bed(args.n, args.seed, None)?)?)
         }
-        None => None,
+        (None, _) => None,
     };
+    if let (Some(spheres), Some(path)) = (&reference, &args.sphere_export) {
+        write_file(path, &packing_text(&spheres.particles))?;
+    }
     let timing = time_steps(&mut system, args.steps)?;
     let reference = match reference.as_mut() {
         Some(spheres) => Some(time_steps(spheres, args.steps)?),
