@@ -11,7 +11,10 @@
 //! # model = "drucker_prager": young, poisson, friction_angle (deg),
 //! #   dilatancy_angle (deg, default = friction_angle), cohesion (Pa),
 //! #   hardening (Pa, default 0), density
-//! # model = "rve": rve = "rve/dense_periodic.toml", density
+//! # model = "rve": rve = "rve/gauss_point.toml", density, and the DEM
+//! #   control of one Gauss-point increment: min_steps (50),
+//! #   max_strain_per_step (2e-6), relax_ratio (1e-2), relax_max_steps
+//! #   (2000), fd_perturbation (1e-5)
 //! [[boundary]]                    # by physical surface group
 //! group = "bottom"
 //! displacement = { z = 0.0 }      # components x, y, z; number = v·t, or { table = [[t, v], ...] }
@@ -30,10 +33,13 @@
 //! max_iterations = 15
 //! cuts = 8                        # halvings allowed per step
 //! linear_solver = "auto"          # "direct" | "cg"
-//! checkpoint_every = 0            # used by the coupling (RVE checkpoints)
-//! tangent = "elastic"             # RVE tangent, used by the coupling
+//! checkpoint_every = 0            # write DIR/checkpoint/ every n steps (0: never)
+//! tangent = "elastic"             # RVE tangent: "elastic" (contact tangent of the
+//!                                 # consolidated RVE, kept), "contact" (of the
+//!                                 # trial state), "finite_difference" (per step)
 //! [output]
 //! vtk_every = 1                   # write mesh_NNNN.vtu every n steps (0: never)
+//! rve_snapshots = [0]             # Gauss points whose RVE particles are written
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -95,13 +101,31 @@ pub enum MaterialSpec {
         #[serde(default)]
         density: f64,
     },
-    /// A DEM RVE at every Gauss point (built by the coupling module).
+    /// A DEM RVE at every Gauss point (built by the coupling module: the
+    /// RVE config is built and consolidated once, then cloned to every
+    /// Gauss point of the group).
     Rve {
         group: String,
         /// RVE spec, resolved relative to the problem file.
         rve: PathBuf,
         #[serde(default)]
         density: f64,
+        /// DEM steps over which one Gauss-point strain increment is applied:
+        /// at least `min_steps`, and enough that no DEM step strains any
+        /// component by more than `max_strain_per_step` (−).
+        #[serde(default = "default_rve_min_steps")]
+        min_steps: usize,
+        #[serde(default = "default_rve_max_strain_per_step")]
+        max_strain_per_step: f64,
+        /// After the increment, relax until the unbalanced force ratio is
+        /// below `relax_ratio` or `relax_max_steps` DEM steps have run.
+        #[serde(default = "default_rve_relax_ratio")]
+        relax_ratio: f64,
+        #[serde(default = "default_rve_relax_max_steps")]
+        relax_max_steps: usize,
+        /// Strain perturbation (−) of `tangent = "finite_difference"`.
+        #[serde(default = "default_rve_fd_perturbation")]
+        fd_perturbation: f64,
     },
 }
 
@@ -213,15 +237,38 @@ impl StepsSpec {
     }
 }
 
+fn default_rve_min_steps() -> usize {
+    50
+}
+fn default_rve_max_strain_per_step() -> f64 {
+    2e-6
+}
+fn default_rve_relax_ratio() -> f64 {
+    1e-2
+}
+fn default_rve_relax_max_steps() -> usize {
+    2000
+}
+fn default_rve_fd_perturbation() -> f64 {
+    1e-5
+}
+
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputSpec {
     pub vtk_every: usize,
+    /// Global Gauss-point indices (element by element, in quadrature
+    /// order) whose RVE particles are written as `rve_GGGG_NNNN.vtp` at
+    /// every VTK output step.
+    pub rve_snapshots: Vec<usize>,
 }
 
 impl Default for OutputSpec {
     fn default() -> Self {
-        OutputSpec { vtk_every: 1 }
+        OutputSpec {
+            vtk_every: 1,
+            rve_snapshots: Vec::new(),
+        }
     }
 }
 
@@ -300,7 +347,30 @@ impl Problem {
                         ));
                     }
                 }
-                MaterialSpec::Rve { .. } => {}
+                MaterialSpec::Rve {
+                    min_steps,
+                    max_strain_per_step,
+                    relax_ratio,
+                    fd_perturbation,
+                    ..
+                } => {
+                    if *min_steps == 0 {
+                        return Err(bad(f, format!("{key}.min_steps: expected at least 1")));
+                    }
+                    let positive = |v: f64| v > 0.0 && v.is_finite();
+                    for (name, v) in [
+                        ("max_strain_per_step", *max_strain_per_step),
+                        ("relax_ratio", *relax_ratio),
+                        ("fd_perturbation", *fd_perturbation),
+                    ] {
+                        if !positive(v) {
+                            return Err(bad(
+                                f,
+                                format!("{key}.{name}: expected a positive number, got {v}"),
+                            ));
+                        }
+                    }
+                }
             }
         }
         for (i, b) in self.boundary.iter().enumerate() {

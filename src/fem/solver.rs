@@ -27,10 +27,13 @@
 
 use rayon::prelude::*;
 
-use super::assembly::{Assembler, AssemblyError, ElementState, Lifting, Pattern};
+use super::assembly::{
+    element_coords, point_gradients, strain, Assembler, AssemblyError, ElementState, Lifting,
+    Pattern,
+};
 use super::boundary::{LoadCase, Ramp};
 use super::linsolve::{LinearSolver, LinearSolverKind};
-use super::material::MaterialPoint;
+use super::material::{MaterialPoint, Voigt};
 use super::mesh::Mesh;
 use super::quadrature::Integration;
 use super::FemError;
@@ -148,6 +151,12 @@ pub struct Model {
     pub time: f64,
     /// Load steps completed.
     pub steps_done: usize,
+    /// Evaluate the trial states of all Gauss points in one parallel pass
+    /// (over Gauss points, not elements) before each assembly. For
+    /// expensive material points (DEM RVEs) on coarse meshes, where one
+    /// element holds several of them; the material point must return its
+    /// cached answer when `trial` is called again with the same increment.
+    pub gauss_point_prepass: bool,
     constrained: Vec<bool>,
     prescribed: Vec<(usize, Ramp)>,
     linear: LinearSolver,
@@ -238,6 +247,7 @@ impl Model {
             f_int: vec![0.0; n],
             time: 0.0,
             steps_done: 0,
+            gauss_point_prepass: false,
             constrained,
             prescribed,
             linear: LinearSolver::new(LinearSolverKind::Auto),
@@ -464,6 +474,9 @@ impl Model {
                     linear_solver: method,
                 });
             };
+            if self.gauss_point_prepass {
+                prefetch_trials(&self.mesh, &self.assembler, &w.du_step, &mut self.states);
+            }
             let assembled = self.assembler.assemble(
                 &self.mesh,
                 &self.pattern,
@@ -601,4 +614,33 @@ impl Model {
             reason: "no convergence".to_owned(),
         })
     }
+}
+
+/// Call `trial` on every Gauss point with its strain increment (from the
+/// displacement increment `du`, all dofs), in parallel over all Gauss
+/// points of the mesh. Errors are left for the assembly, which calls
+/// `trial` again with the same increment.
+fn prefetch_trials(mesh: &Mesh, assembler: &Assembler, du: &[f64], states: &mut [ElementState]) {
+    let mut jobs: Vec<(&mut Box<dyn MaterialPoint>, Voigt)> = Vec::new();
+    for (e, state) in states.iter_mut().enumerate() {
+        let el = &mesh.elements[e];
+        let nn = el.kind.node_count();
+        let x = element_coords(mesh, e);
+        let mut ue = [0.0; 3 * super::element::MAX_NODES];
+        for (a, &n) in el.nodes().iter().enumerate() {
+            ue[3 * a..3 * a + 3].copy_from_slice(&du[3 * n..3 * n + 3]);
+        }
+        for (qp, mp) in assembler
+            .rule(el.kind)
+            .iter()
+            .zip(state.materials.iter_mut())
+        {
+            if let Some(pg) = point_gradients(el.kind, &x[..nn], qp.xi) {
+                jobs.push((mp, strain(&pg, nn, &ue[..3 * nn])));
+            }
+        }
+    }
+    jobs.par_iter_mut().for_each(|(mp, de)| {
+        let _ = mp.trial(de);
+    });
 }
