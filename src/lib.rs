@@ -10,4 +10,5 @@ pub mod dem;
 pub mod error;
 pub mod fem;
 pub mod io;
+pub mod rve;
 pub mod stress;

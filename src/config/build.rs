@@ -152,7 +152,11 @@ fn material_index(file: &str, key: &str, materials: &[Material], name: &str) -> 
         })
 }
 
-fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
+fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
+    let first_cell_wall = match &config.cell {
+        Some(cell) => super::cell::add_cell_walls(file, cell, &mut config.wall)?,
+        None => None,
+    };
     let materials = materials(file, &config.material)?;
     let n_materials = materials.len();
     let run = &config.run;
@@ -510,7 +514,27 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         (None, Some(d)) => Some((positive(file, "[run] duration", d)? / dt).round() as u64),
         (None, None) => None,
     };
-    let scenario = Scenario::from_section(file, &config.scenario, steps, &walls)?;
+    let scenario = match (&config.cell, config.scenario.kind.as_deref()) {
+        (Some(cell), Some("strain_path")) => {
+            let first = first_cell_wall.unwrap_or(0);
+            let path = super::cell::strain_path(file, cell, first, &config.stage)?;
+            super::cell::make_affine(&path.cell, &mut walls);
+            Scenario::StrainPath(path)
+        }
+        (Some(_), _) => {
+            return Err(bad(
+                file,
+                "[cell] is for [scenario] kind = \"strain_path\"".into(),
+            ))
+        }
+        (None, _) if !config.stage.is_empty() => {
+            return Err(bad(
+                file,
+                "[[stage]] needs [scenario] kind = \"strain_path\" and a [cell]".into(),
+            ))
+        }
+        (None, _) => Scenario::from_section(file, &config.scenario, steps, &walls)?,
+    };
     let output_every = config
         .output
         .every

@@ -28,6 +28,11 @@ pub struct RveConfig {
     pub stress: StressSection,
     #[serde(default)]
     pub output: OutputSection,
+    /// The deformable cell of a strain-driven RVE.
+    pub cell: Option<CellSection>,
+    /// The stages of `[scenario] kind = "strain_path"`.
+    #[serde(default)]
+    pub stage: Vec<StageSection>,
 }
 
 #[derive(Debug, Deserialize, Default)]
@@ -193,4 +198,54 @@ pub struct OutputSection {
     pub vtk: Option<bool>,
     pub contact_history: Option<bool>,
     pub every: Option<u64>,
+}
+
+/// `[cell]`: the boundary of a strain-driven RVE.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CellSection {
+    /// "walls" (six affine walls on the box faces) or "periodic".
+    pub boundary: String,
+    /// Reference box [x0, y0, z0, x1, y1, z1] (m).
+    #[serde(rename = "box")]
+    pub region: [f64; 6],
+    /// Material of the walls (walls only).
+    pub material: Option<String>,
+    /// Particle–wall friction of the cell walls (default: the particle
+    /// material's `wall_friction`).
+    pub friction: Option<f64>,
+}
+
+/// One `[[stage]]` of a strain path.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageSection {
+    pub name: Option<String>,
+    /// Increment [[3x3]] applied over `steps` (default zero).
+    pub strain: Option<[[f64; 3]; 3]>,
+    pub steps: Option<u64>,
+    /// Servo-controlled stress components (Pa, tension positive).
+    pub stress: Option<StageStress>,
+    pub gain: Option<f64>,
+    /// Largest servo strain rate (1/s).
+    pub max_strain_rate: Option<f64>,
+    /// Most relaxation steps after the ramp.
+    pub relax_steps: Option<u64>,
+    /// Relaxation ends below this unbalanced force ratio.
+    pub relax_ratio: Option<f64>,
+    /// Relaxation also waits for the servo residual to drop below this.
+    pub stress_tolerance: Option<f64>,
+    pub check_every: Option<u64>,
+}
+
+/// `stress = { xx = .., yy = .., ... }` of a stage.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StageStress {
+    pub xx: Option<f64>,
+    pub yy: Option<f64>,
+    pub zz: Option<f64>,
+    pub xy: Option<f64>,
+    pub yz: Option<f64>,
+    pub zx: Option<f64>,
 }

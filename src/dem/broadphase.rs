@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 /// Candidate pairs, sorted by (i, j) with i < j.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct NeighbourList {
     pub pair_i: Vec<u32>,
     pub pair_j: Vec<u32>,

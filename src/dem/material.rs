@@ -12,7 +12,7 @@
 //! material: see [`restitution_to_damping_ratio`] for the calibration.
 
 /// How the normal (and tangential) viscous damping of a contact is given.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Damping {
     /// Critical damping ratio ξ of `c = 2 ξ sqrt(m* k)` (the paper: 0.85).
     Ratio(f64),
@@ -31,7 +31,7 @@ impl Damping {
 }
 
 /// A named material of particles or walls.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Material {
     pub name: String,
     /// Young's modulus E (Pa).
@@ -48,7 +48,7 @@ pub struct Material {
 }
 
 /// Everything the contact law needs for one pair of materials.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairLaw {
     /// Effective Young's modulus E* (Pa).
     pub effective_young: f64,

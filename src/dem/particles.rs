@@ -15,14 +15,14 @@ use super::ellipsoid::{Ellipsoid, ShapeError};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// The shape tag of a particle (the contact dispatch branches on it).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum ParticleShape {
     #[default]
     Sphere,
     Ellipsoid,
 }
 
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Centroid x (m).
     pub position: Vec<Vector3<f64>>,

@@ -12,6 +12,9 @@
 //!   stay fixed (make them frictionless with `friction = 0`).
 //! * `impact` — the oedometer at a high strain rate (default 250 /s to
 //!   25 % axial strain, the paper's HSR impact).
+//! * `strain_path` — a `[cell]` (affine walls) driven through `[[stage]]`s
+//!   of strain increments with servo-controlled stress components, see
+//!   `crate::rve::strain_path`.
 
 use super::boundary::wall::{Wall, WallMotion, DEFAULT_SERVO_GAIN};
 use super::system::{axis_of, DemSystem};
@@ -44,6 +47,8 @@ pub enum Scenario {
         rest_steps: u64,
         max_steps: u64,
     },
+    /// A strain-driven RVE cell and its stages (built by `config::build`).
+    StrainPath(crate::rve::strain_path::StrainPath),
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,8 +135,9 @@ impl Scenario {
                     max_steps: s.max_steps.or(run_steps).unwrap_or(u64::MAX),
                 })
             }
+            "strain_path" => Err(bad(file, "kind = \"strain_path\" needs a [cell] section (boundary, box) and [[stage]] entries".into())),
             other => Err(bad(file, format!(
-                "unknown kind \"{other}\" (expected \"free\", \"deposition\", \"isotropic\", \"oedometer\", \"impact\")"
+                "unknown kind \"{other}\" (expected \"free\", \"deposition\", \"isotropic\", \"oedometer\", \"impact\", \"strain_path\")"
             ))),
         }
     }
@@ -143,6 +149,7 @@ impl Scenario {
             Scenario::Deposition { .. } => "deposition",
             Scenario::Isotropic { .. } => "isotropic",
             Scenario::Compression { .. } => "compression",
+            Scenario::StrainPath(_) => "strain_path",
         }
     }
 
@@ -157,6 +164,7 @@ impl Scenario {
                 ..
             } => ramp_steps + hold_steps,
             Scenario::Compression { max_steps, .. } => *max_steps,
+            Scenario::StrainPath(path) => path.step_estimate(),
         }
     }
 
@@ -180,6 +188,17 @@ impl Scenario {
             Ok(())
         };
         let outcome = match self {
+            Scenario::StrainPath(path) => {
+                let reports = path.run(system, output_every, observe)?;
+                let lines: Vec<String> = reports
+                    .iter()
+                    .map(crate::rve::strain_path::summary)
+                    .collect();
+                return Ok(ScenarioOutcome {
+                    steps: system.step,
+                    reason: lines.join("\n"),
+                });
+            }
             Scenario::Free { steps } => {
                 if *steps == 0 {
                     system.evaluate_only()?;

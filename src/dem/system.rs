@@ -44,7 +44,7 @@ pub const CRITICAL_STEP_FRACTION: f64 = 0.3;
 /// Pairs per parallel task in the force loop.
 const PAIR_CHUNK: usize = 2048;
 
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DemSystem {
     pub particles: Particles,
     pub materials: Vec<Material>,
@@ -204,7 +204,7 @@ impl DemSystem {
 
     fn move_walls(&mut self) {
         for w in &mut self.walls {
-            w.point += w.velocity * self.dt;
+            w.advance(self.dt);
         }
     }
 
@@ -374,7 +374,7 @@ impl DemSystem {
                     let kinematics = ContactKinematics {
                         overlap,
                         normal: n,
-                        relative_velocity: wall.velocity - velocity_particle,
+                        relative_velocity: wall.velocity_at(&point) - velocity_particle,
                         radius_effective,
                         mass_effective: p.mass[i],
                     };

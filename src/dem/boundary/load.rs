@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 
 /// A constant force on one particle, applied at `offset` from its centroid.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AppliedLoad {
     pub particle: usize,
     /// Force on the particle (N).

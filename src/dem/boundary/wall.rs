@@ -1,6 +1,6 @@
 //! Planar walls: rigid half-spaces `(x − p)·n ≥ 0` with their own material
-//! and friction, fixed, moving at a prescribed velocity, or servo-controlled
-//! to a target normal stress.
+//! and friction, fixed, moving at a prescribed velocity, servo-controlled
+//! to a target normal stress, or moving affinely with a velocity gradient.
 //!
 //! A sphere of radius r at x touches the wall when its signed distance
 //! `s = (x − p)·n` is below r; overlap `δ = r − s`, contact point on the
@@ -16,14 +16,24 @@
 //! so α = 0.002 (a time constant of 500 steps) is the default; α ≥ 0.05
 //! couples the controller to the contact oscillations and the wall stress
 //! then fluctuates by tens of percent.
+//!
+//! Affine motion (the walled RVE of `crate::rve`): the whole space moves
+//! with the homogeneous velocity field `v(x) = L (x − c)` about a fixed
+//! centre c, so over a step `x ↦ c + (I + L Δt)(x − c)`. A wall point
+//! follows that map and its normal follows `n ↦ (I + L Δt)⁻ᵀ n / |·|`,
+//! so the plane stays the image of its reference plane under the
+//! accumulated deformation gradient `F = Π (I + L Δt)` (six such walls on
+//! the faces of a box bound the parallelepiped F·box). The velocity of the
+//! wall at a contact point x is `L (x − c)`, not one translation velocity.
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
 
 /// Default servo gain α (fraction of the stress error removed per step).
 pub const DEFAULT_SERVO_GAIN: f64 = 0.002;
 
 /// How a wall moves.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum WallMotion {
     Fixed,
     /// Prescribed translation velocity (m/s).
@@ -34,10 +44,16 @@ pub enum WallMotion {
         gain: f64,
         max_velocity: f64,
     },
+    /// Moves with the homogeneous velocity field `v(x) = L (x − centre)`:
+    /// `velocity_gradient` L (1/s), `centre` c (m), see the module doc.
+    Affine {
+        velocity_gradient: Matrix3<f64>,
+        centre: Vector3<f64>,
+    },
 }
 
 /// One planar wall and its per-particle contact history.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Wall {
     /// A point of the plane (m).
     pub point: Vector3<f64>,
@@ -106,6 +122,39 @@ impl Wall {
         } else {
             0.0
         }
+    }
+
+    /// Velocity of the wall's material point at `x` (m/s): `L (x − c)` for
+    /// an affine wall, its translation velocity otherwise.
+    #[inline]
+    pub fn velocity_at(&self, x: &Vector3<f64>) -> Vector3<f64> {
+        match &self.motion {
+            WallMotion::Affine {
+                velocity_gradient,
+                centre,
+            } => velocity_gradient * (x - centre),
+            _ => self.velocity,
+        }
+    }
+
+    /// Move the wall over one step Δt (s): translate by `velocity Δt`, or,
+    /// for an affine wall, map point and normal by `I + L Δt` (module doc);
+    /// `velocity` then holds the velocity `L (p − c)` of its point p.
+    pub fn advance(&mut self, dt: f64) {
+        let WallMotion::Affine {
+            velocity_gradient,
+            centre,
+        } = &self.motion
+        else {
+            self.point += self.velocity * dt;
+            return;
+        };
+        let map = Matrix3::identity() + velocity_gradient * dt;
+        self.point = centre + map * (self.point - centre);
+        if let Some(inverse) = map.try_inverse() {
+            self.normal = (inverse.transpose() * self.normal).normalize();
+        }
+        self.velocity = velocity_gradient * (self.point - centre);
     }
 
     /// Update the velocity of a servo wall from this step's force.

@@ -14,7 +14,7 @@ use nalgebra::Vector3;
 
 /// What the law produced for one pair (or one particle–wall contact) this step.
 /// `point` and `normal` are set for touching contacts only.
-#[derive(Clone, Copy, Debug, Default)]
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairResult {
     /// Force on the first body by the second (N).
     pub force: Vector3<f64>,
@@ -41,7 +41,7 @@ pub struct PairResult {
 }
 
 /// Per-pair contact state, parallel to the neighbour list.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct PairContacts {
     /// Tangential history: the elastic tangential force F_s on i (N), zero
     /// when not touching (see `hertz_mindlin`).

@@ -24,7 +24,7 @@ pub enum ShapeError {
 }
 
 /// A tri-axial ellipsoid in its body frame, semi-axes `a >= b >= c` (m).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Ellipsoid {
     /// Semi-axes `[a, b, c]` along the body x, y, z axes (m), `a >= b >= c`.
     semi_axes: Vector3<f64>,
@@ -106,7 +106,7 @@ impl Ellipsoid {
 ///
 /// Build one per particle per step with [`EllipsoidPose::new`]; every
 /// contact of that particle reuses the cached `rotation` and `m`.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EllipsoidPose {
     /// The shape (semi-axes).
     pub shape: Ellipsoid,
