@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod config;
+pub mod coupling;
 pub mod dem;
 pub mod error;
 pub mod fem;

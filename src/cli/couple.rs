@@ -1,14 +1,16 @@
-//! `fexdem couple [PROBLEM.toml] [--out DIR] [--threads N]`
+//! `fexdem couple [PROBLEM.toml] [--out DIR] [--threads N] [--restart DIR/checkpoint]`
 //!
-//! The finite-element boundary-value problem of a problem file (DESIGN.md
-//! "Problem file of fexdem couple"): Gmsh mesh, boundary conditions, load
-//! steps, a material per volume group. Classical materials (elastic,
-//! Drucker–Prager) run now; DEM RVE materials at the Gauss points are the
-//! FE² coupling still being built. Without a problem file the embedded
-//! default runs: a drained triaxial compression of a 2×2×4 hex8 soil column.
+//! The FE² boundary-value problem of a problem file (DESIGN.md "Problem
+//! file of fexdem couple"): Gmsh mesh, boundary conditions, load steps, a
+//! material per volume group — a classical law or a DEM RVE at every Gauss
+//! point ([`crate::coupling`]). Without a problem file the embedded default
+//! runs: `meshes/rve_triaxial.toml`, a drained triaxial compression of a
+//! small soil column whose Gauss points are periodic sphere RVEs
+//! (`rve/gauss_point.toml`, consolidated once to 100 kPa, then cloned).
 
+use crate::coupling::{run_coupled, CoupleOptions};
 use crate::error::{FexdemError, Result};
-use crate::fem::{run_problem, FemError, RunOptions};
+use crate::fem::FemError;
 use crate::io::atomic::prepare_output_dir;
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -20,17 +22,41 @@ pub struct CoupleArgs {
     /// Output directory (written as DIR.partial-<pid>, renamed when done).
     #[arg(long, default_value = "out/couple")]
     pub out: PathBuf,
-    /// Worker threads (default: all cores).
+    /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
-    /// No per-step report.
+    /// Continue from a checkpoint (DIR/checkpoint of an earlier run of the
+    /// same problem); the output equals that of an uninterrupted run.
+    #[arg(long)]
+    pub restart: Option<PathBuf>,
+    /// Stop after this load step (e.g. to try a restart).
+    #[arg(long)]
+    pub stop_after: Option<usize>,
+    /// No progress bar and no summary.
     #[arg(long)]
     pub quiet: bool,
 }
 
-/// The embedded default problem and its mesh (`meshes/column_triaxial.toml`).
-const DEFAULT_PROBLEM: &str = include_str!("../../meshes/column_triaxial.toml");
-const DEFAULT_MESH: &str = include_str!("../../meshes/column.msh");
+/// The embedded default problem, its mesh and its RVE, at their paths
+/// relative to the repository root (the problem names the other two
+/// relative to itself).
+const DEFAULT_INPUTS: [(&str, &str); 3] = [
+    (
+        "meshes/rve_triaxial.toml",
+        include_str!("../../meshes/rve_triaxial.toml"),
+    ),
+    (
+        "meshes/rve_column.msh",
+        include_str!("../../meshes/rve_column.msh"),
+    ),
+    (
+        "rve/gauss_point.toml",
+        include_str!("../../rve/gauss_point.toml"),
+    ),
+];
+/// Where the embedded inputs are written while the default runs (removed
+/// at the end: they are inputs, not results).
+const DEFAULT_INPUT_DIR: &str = "default_input";
 
 fn fem_error(error: FemError) -> FexdemError {
     match error.exit_code() {
@@ -44,84 +70,50 @@ pub fn run(args: &CoupleArgs) -> Result<()> {
     let out = prepare_output_dir(&args.out)?;
     let problem = match &args.problem {
         Some(file) => file.clone(),
-        None => write_default_problem(out.path())?,
+        None => write_default_problem(&out.path().join(DEFAULT_INPUT_DIR))?,
     };
     if !args.quiet {
         eprintln!("fexdem couple: {}", problem.display());
     }
-    let options = RunOptions {
-        write_vtk: true,
-        verbose: !args.quiet,
+    let options = CoupleOptions {
+        restart: args.restart.clone(),
+        stop_after_step: args.stop_after,
+        quiet: args.quiet,
     };
+    let start = std::time::Instant::now();
     let summary =
-        super::with_threads(args.threads, || run_problem(&problem, out.path(), &options))?
+        super::with_threads(args.threads, || run_coupled(&problem, out.path(), &options))?
             .map_err(fem_error)?;
-    plot_load_displacement(out.path())?;
+    crate::coupling::output::write_plots(out.path())?;
     if args.problem.is_none() {
-        for file in ["problem.toml", "column.msh"] {
-            let _ = std::fs::remove_file(out.path().join(file));
-        }
+        let _ = std::fs::remove_dir_all(out.path().join(DEFAULT_INPUT_DIR));
     }
     let dir = out.finish()?;
     if !args.quiet {
         eprintln!(
-            "fexdem couple: {} dofs, {} elements, {} load steps, {} Newton iterations, {} cuts; results in {}",
+            "fexdem couple: {} dofs, {} elements, {} Gauss points, {} load steps, {} Newton iterations, {} cuts, {:.1} s; results in {}",
             summary.dofs,
             summary.elements,
+            summary.gauss_points,
             summary.steps.len(),
             summary.total_iterations,
             summary.total_cuts,
+            start.elapsed().as_secs_f64(),
             dir.display()
         );
     }
     Ok(())
 }
 
-/// Write the embedded default problem and mesh next to the outputs.
+/// Write the embedded default inputs under `dir`; returns the problem file.
 fn write_default_problem(dir: &Path) -> Result<PathBuf> {
-    let problem = dir.join("problem.toml");
-    for (file, text) in [
-        (&problem, DEFAULT_PROBLEM),
-        (&dir.join("column.msh"), DEFAULT_MESH),
-    ] {
-        std::fs::write(file, text).map_err(|e| FexdemError::io(file, "cannot write", e))?;
-    }
-    Ok(problem)
-}
-
-/// `plots/load_displacement.png`: the axial (z) force of every boundary
-/// group against its mean z displacement, from `load_displacement.csv`.
-fn plot_load_displacement(dir: &Path) -> Result<()> {
-    let table = crate::io::csv::read_table(&dir.join("load_displacement.csv"))?;
-    let groups: Vec<String> = table
-        .columns
-        .iter()
-        .filter_map(|c| c.strip_suffix("_uz").map(String::from))
-        .collect();
-    let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
-    for g in &groups {
-        if let (Some(u), Some(f)) = (
-            table.column(&format!("{g}_uz")),
-            table.column(&format!("{g}_fz")),
-        ) {
-            let mut points = vec![(0.0, 0.0)];
-            points.extend(u.into_iter().zip(f));
-            curves.push((g.clone(), points));
+    for (name, text) in DEFAULT_INPUTS {
+        let file = dir.join(name);
+        if let Some(parent) = file.parent() {
+            std::fs::create_dir_all(parent)
+                .map_err(|e| FexdemError::io(parent, "cannot create", e))?;
         }
+        std::fs::write(&file, text).map_err(|e| FexdemError::io(&file, "cannot write", e))?;
     }
-    let series: Vec<(&str, &[(f64, f64)])> = curves
-        .iter()
-        .map(|(n, p)| (n.as_str(), p.as_slice()))
-        .collect();
-    let plots = dir.join("plots");
-    std::fs::create_dir_all(&plots).map_err(|e| FexdemError::io(&plots, "cannot create", e))?;
-    crate::io::plot::line_plot(
-        &plots.join("load_displacement.png"),
-        "Load-displacement of the boundary groups",
-        "mean displacement u_z (m)",
-        "reaction force F_z (N)",
-        &series,
-        false,
-    )?;
-    Ok(())
+    Ok(dir.join(DEFAULT_INPUTS[0].0))
 }
