@@ -1,8 +1,9 @@
 // Small soil column of the embedded FE2-DEM default (fexdem couple):
-// 0.1 m x 0.1 m x 0.2 m, hex8, 1 x 1 x 2 elements (16 Gauss points with
+// 0.1 m x 0.1 m x 0.2 m, one hex8 element (8 Gauss points with
 // full 2x2x2 integration, each holding a DEM RVE).
 // Physical groups: volume "soil"; surfaces "bottom" (z = 0), "top"
-// (z = H), "lateral" (the four sides).
+// (z = H), "xmin" (x = 0) and "ymin" (y = 0): symmetry planes of a quarter
+// of a column, "lateral" (x = L and y = L: the confined outer faces).
 //   gmsh -3 -format msh41 rve_column.geo -o rve_column.msh
 L = 0.1;
 H = 0.2;
@@ -19,8 +20,10 @@ Plane Surface(1) = {1};
 Transfinite Curve {1, 2, 3, 4} = 2;
 Transfinite Surface {1};
 Recombine Surface {1};
-out[] = Extrude {0, 0, H} { Surface{1}; Layers{2}; Recombine; };
+out[] = Extrude {0, 0, H} { Surface{1}; Layers{1}; Recombine; };
 Physical Volume("soil") = {out[1]};
 Physical Surface("bottom") = {1};
 Physical Surface("top") = {out[0]};
-Physical Surface("lateral") = {out[2], out[3], out[4], out[5]};
+Physical Surface("ymin") = {out[2]};
+Physical Surface("xmin") = {out[5]};
+Physical Surface("lateral") = {out[3], out[4]};

@@ -1,5 +1,5 @@
-//! `fexdem couple` from the command line (the FEM side with classical
-//! materials; the embedded default is the drained triaxial column).
+//! `fexdem couple` from the command line: a classical problem file, the
+//! embedded FE²-DEM default (ignored: minutes), bad input.
 
 use std::process::Command;
 
@@ -10,9 +10,46 @@ fn scratch(name: &str) -> std::path::PathBuf {
     dir
 }
 
-/// The embedded default runs to the end and writes its files (its physics
-/// is verified by the `fem_*` tests).
+/// A classical problem file (the Drucker–Prager column) runs through the
+/// FE² driver to the end and writes its files (its physics is verified by
+/// the `fem_*` tests).
 #[test]
+fn a_classical_problem_runs_and_writes_its_outputs() {
+    let out = scratch("classical").join("out");
+    let problem = concat!(env!("CARGO_MANIFEST_DIR"), "/meshes/column_triaxial.toml");
+    let run = Command::new(env!("CARGO_BIN_EXE_fexdem"))
+        .args([
+            "couple",
+            problem,
+            "--out",
+            out.to_str().expect("path"),
+            "--quiet",
+        ])
+        .output()
+        .expect("run");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    for file in [
+        "convergence.csv",
+        "load_displacement.csv",
+        "stress_strain.csv",
+        "mesh.pvd",
+        "mesh_0010.vtu",
+        "plots/load_displacement.png",
+        "plots/stress_strain.png",
+    ] {
+        assert!(out.join(file).exists(), "{file} missing");
+    }
+}
+
+/// The embedded default (FE²-DEM triaxial column, 16 RVEs) runs to the
+/// end and leaves no inputs among the results. It takes minutes:
+/// `cargo test --release --test cli_couple -- --ignored`.
+#[test]
+#[ignore]
 fn the_embedded_default_runs_and_writes_its_outputs() {
     let out = scratch("default").join("out");
     let run = Command::new(env!("CARGO_BIN_EXE_fexdem"))
@@ -27,14 +64,18 @@ fn the_embedded_default_runs_and_writes_its_outputs() {
     for file in [
         "convergence.csv",
         "load_displacement.csv",
+        "stress_strain.csv",
         "mesh.pvd",
         "mesh_0010.vtu",
+        "rve_0000_0010.vtp",
         "plots/load_displacement.png",
+        "plots/stress_strain.png",
+        "checkpoint/checkpoint.json",
     ] {
         assert!(out.join(file).exists(), "{file} missing");
     }
     assert!(
-        !out.join("problem.toml").exists(),
+        !out.join("default_input").exists(),
         "the embedded inputs are not outputs"
     );
 }

@@ -23,7 +23,7 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// A periodic RVE of 40 spheres consolidated to 100 kPa (tiny: for tests).
+/// A walled RVE of 80 spheres consolidated to 100 kPa (tiny: for tests).
 const TINY_RVE: &str = include_str!("coupling_data/tiny_rve.toml");
 
 fn tiny_rve_file(dir: &Path) -> PathBuf {
@@ -142,8 +142,9 @@ fn run_cli(args: &[&str]) {
     );
 }
 
-/// A 1×1×2 hex8 column (16 Gauss points of the tiny RVE), rough base,
-/// lateral pressure, axial shortening; checkpoint every step.
+/// The quarter column of one hex8 (8 Gauss points of the tiny RVE) with
+/// symmetry planes, lateral pressure, axial shortening by 0.2 %;
+/// checkpoint every step.
 fn column_problem(dir: &Path) -> PathBuf {
     let rve = tiny_rve_file(dir);
     let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("meshes/rve_column.msh");
@@ -160,7 +161,13 @@ relax_max_steps = 300
 
 [[boundary]]
 group = "bottom"
-displacement = {{ x = 0.0, y = 0.0, z = 0.0 }}
+displacement = {{ z = 0.0 }}
+[[boundary]]
+group = "xmin"
+displacement = {{ x = 0.0 }}
+[[boundary]]
+group = "ymin"
+displacement = {{ y = 0.0 }}
 [[boundary]]
 group = "top"
 displacement = {{ z = -4e-4 }}
@@ -168,12 +175,14 @@ displacement = {{ z = -4e-4 }}
 group = "lateral"
 pressure = {{ table = [[0.0, 1.0e5], [1.0, 1.0e5]] }}
 
+# tolerances above the stress noise of a 80-sphere RVE (~5 %): this
+# test is about determinism, not accuracy
 [steps]
-count = 3
-tolerance = 1e-2
-displacement_tolerance = 1e-2
-max_iterations = 12
-cuts = 3
+count = 2
+tolerance = 0.2
+displacement_tolerance = 0.5
+max_iterations = 6
+cuts = 2
 tangent = "contact"
 checkpoint_every = 1
 
@@ -206,9 +215,9 @@ fn assert_same_results(a: &Path, b: &Path, what: &str) {
     for file in [
         "load_displacement.csv",
         "stress_strain.csv",
-        "mesh_0003.vtu",
+        "mesh_0002.vtu",
         "mesh.pvd",
-        "rve_0000_0003.vtp",
+        "rve_0000_0002.vtp",
     ] {
         assert!(
             read(&a.join(file)) == read(&b.join(file)),
@@ -254,7 +263,7 @@ fn threads_and_restart_give_bit_identical_results() {
     ]);
     assert_same_results(&one, &two, "--threads 1 vs 2");
     // the column did deform and the Gauss points carried RVE diagnostics
-    let vtu = String::from_utf8(read(&one.join("mesh_0003.vtu"))).expect("utf8");
+    let vtu = String::from_utf8(read(&one.join("mesh_0002.vtu"))).expect("utf8");
     for name in [
         "\"void_ratio\"",
         "\"coordination\"",

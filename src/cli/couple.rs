@@ -5,7 +5,7 @@
 //! material per volume group — a classical law or a DEM RVE at every Gauss
 //! point ([`crate::coupling`]). Without a problem file the embedded default
 //! runs: `meshes/rve_triaxial.toml`, a drained triaxial compression of a
-//! small soil column whose Gauss points are periodic sphere RVEs
+//! small soil column whose Gauss points are sphere RVEs (six affine walls)
 //! (`rve/gauss_point.toml`, consolidated once to 100 kPa, then cloned).
 
 use crate::coupling::{run_coupled, CoupleOptions};

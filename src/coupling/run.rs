@@ -181,7 +181,10 @@ pub fn run_coupled(
             ld.push(load_displacement_row(rec.step, m))?;
             ss.push(stress_strain_row(rec.step, m))?;
             write_outputs(m, rec.step, &mut mesh_series, &mut rve_series)?;
-            if checkpoint_every > 0 && (rec.step % checkpoint_every == 0 || rec.step == count) {
+            let stopping = options.stop_after_step == Some(rec.step);
+            if stopping
+                || (checkpoint_every > 0 && (rec.step % checkpoint_every == 0 || rec.step == count))
+            {
                 checkpoint::write(
                     &out_dir.join("checkpoint"),
                     &Checkpoint {
