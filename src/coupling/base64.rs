@@ -32,7 +32,7 @@ fn value(c: u8) -> Option<u32> {
 /// a length that is not a multiple of 4.
 pub fn decode(text: &str) -> Option<Vec<u8>> {
     let t = text.as_bytes();
-    if t.len() % 4 != 0 {
+    if !t.len().is_multiple_of(4) {
         return None;
     }
     let mut out = Vec::with_capacity(t.len() / 4 * 3);

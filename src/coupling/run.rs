@@ -144,7 +144,7 @@ pub fn run_coupled(
                          mesh_series: &mut Vec<(f64, String)>,
                          rve_series: &mut Vec<(usize, Vec<(f64, String)>)>|
      -> Result<(), FemError> {
-        if every == 0 || !(step % every == 0 || step == count) {
+        if every == 0 || !(step.is_multiple_of(every) || step == count) {
             return Ok(());
         }
         let name = format!("mesh_{step:04}.vtu");
@@ -183,7 +183,8 @@ pub fn run_coupled(
             write_outputs(m, rec.step, &mut mesh_series, &mut rve_series)?;
             let stopping = options.stop_after_step == Some(rec.step);
             if stopping
-                || (checkpoint_every > 0 && (rec.step % checkpoint_every == 0 || rec.step == count))
+                || (checkpoint_every > 0
+                    && (rec.step.is_multiple_of(checkpoint_every) || rec.step == count))
             {
                 checkpoint::write(
                     &out_dir.join("checkpoint"),
