@@ -40,12 +40,14 @@ pub fn add_cell_walls(
                     .into(),
             ))
         }
-        other => return Err(bad(
-            file,
-            format!(
+        other => {
+            return Err(bad(
+                file,
+                format!(
                 "[cell] boundary: unknown kind \"{other}\" (expected \"walls\" or \"periodic\")"
             ),
-        )),
+            ))
+        }
     }
     if !walls.is_empty() {
         return Err(bad(

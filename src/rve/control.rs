@@ -181,13 +181,18 @@ pub fn apply_increment(
     let mut servo: [Option<f64>; 6] = targets.map(|t| t.map(|_| 0.0));
     let mut last_stress = [0.0; 6];
     let (mut ramp, mut relax, mut relaxed) = (0u64, 0u64, false);
-    let total = control.steps + control.relax_max_steps;
-    if total == 0 && !system.drift_pending && system.step == 0 {
+    if control.steps + control.relax_max_steps == 0 && !system.drift_pending && system.step == 0 {
         system.evaluate_only()?;
         observe(system)?;
     }
-    for n in 0..total {
-        let ramping = n < control.steps;
+    // The ramp counts the steps in which the boundary moved (the first
+    // step of a fresh system only evaluates forces), so exactly the given
+    // increment is applied.
+    loop {
+        let ramping = ramp < control.steps;
+        if !ramping && relax >= control.relax_max_steps {
+            break;
+        }
         let rate = if ramping {
             prescribed
         } else {
@@ -200,10 +205,10 @@ pub fn apply_increment(
             cell.advance(dt);
         }
         cell.update_wall_areas(system);
-        if ramping {
-            ramp += 1;
-        } else {
+        if !ramping {
             relax += 1;
+        } else if moves {
+            ramp += 1;
         }
         if control.has_servo() {
             let m = measure(system, cell.volume());

@@ -47,7 +47,8 @@ pub struct Rve {
 impl Rve {
     /// An RVE of `system` in `cell` (for walls: the six affine walls must
     /// be `system.walls[first_wall..first_wall + 6]`, see
-    /// [`Cell::face_walls`]).
+    /// [`Cell::face_walls`]). A fresh system (step 0, never evaluated) has
+    /// its forces evaluated in place.
     pub fn new(system: DemSystem, cell: Cell) -> Result<Rve> {
         match cell.boundary {
             Boundary::Walls { first_wall } => {
@@ -73,6 +74,11 @@ impl Rve {
         let mut rve = Rve { system, cell };
         let (system, cell) = rve.parts_mut();
         cell.update_wall_areas(system);
+        // A fresh state: evaluate its contacts so that stress and tangents
+        // are defined before the first increment (forces only, no motion).
+        if system.step == 0 && !system.drift_pending && system.contacts.result.is_empty() {
+            system.evaluate_only()?;
+        }
         Ok(rve)
     }
 

@@ -1,0 +1,138 @@
+//! Commit/revert by clone, the binary checkpoint (round trip, restart,
+//! refusal of damaged data) and the mixed strain/stress control of the RVE.
+#![allow(clippy::needless_range_loop)] // tensor components read best by index
+mod common_rve;
+
+use common_rve::walled_lattice;
+use fexdem::rve::{Rve, StrainControl};
+use nalgebra::Matrix3;
+
+const R: f64 = 1.0e-3;
+const OVERLAP: f64 = 2.0e-7;
+
+/// A frictional lattice (μ = 0.5) after a shear increment, so the contacts
+/// carry tangential history.
+fn sheared() -> Rve {
+    let mut rve = walled_lattice(3, R, 2.0 * R - OVERLAP, 0.5, 2e-7);
+    let shear = Matrix3::new(0.0, 1e-5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let control = StrainControl {
+        steps: 200,
+        relax_max_steps: 300,
+        ..StrainControl::default()
+    };
+    rve.apply_strain(&shear, &control).expect("shear");
+    rve
+}
+
+fn trial_control() -> StrainControl {
+    StrainControl {
+        steps: 150,
+        relax_max_steps: 200,
+        relax_ratio: 1e-30,
+        ..StrainControl::default()
+    }
+}
+
+fn bits(s: &[f64; 6]) -> [u64; 6] {
+    s.map(f64::to_bits)
+}
+
+#[test]
+fn trial_revert_trial_is_bit_identical() {
+    let committed = sheared();
+    let increment = Matrix3::new(-2e-6, 0.0, 0.0, 0.0, 1e-6, 3e-7, 0.0, 3e-7, 0.0);
+    let mut first = committed.clone();
+    first.apply_strain(&increment, &trial_control()).unwrap();
+    // Revert = go back to the committed clone, then the same trial again.
+    let mut second = committed.clone();
+    second.apply_strain(&increment, &trial_control()).unwrap();
+    assert_eq!(bits(&first.stress_voigt()), bits(&second.stress_voigt()));
+    assert_eq!(first.to_checkpoint(), second.to_checkpoint());
+    // The trial really changed the stress (the test is not vacuous).
+    assert_ne!(bits(&first.stress_voigt()), bits(&committed.stress_voigt()));
+}
+
+#[test]
+fn checkpoint_round_trip_and_restart_are_bit_identical() {
+    let rve = sheared();
+    let bytes = rve.to_checkpoint();
+    let restored = Rve::from_checkpoint(&bytes).expect("decode");
+    assert_eq!(restored.to_checkpoint(), bytes);
+    assert_eq!(bits(&restored.stress_voigt()), bits(&rve.stress_voigt()));
+    // Uninterrupted run vs. a run stopped at the checkpoint and restarted.
+    let increment = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -3e-6);
+    let mut straight = rve.clone();
+    straight.apply_strain(&increment, &trial_control()).unwrap();
+    let mut restarted = Rve::from_checkpoint(&bytes).unwrap();
+    restarted
+        .apply_strain(&increment, &trial_control())
+        .unwrap();
+    assert_eq!(restarted.to_checkpoint(), straight.to_checkpoint());
+    assert_eq!(
+        bits(&restarted.stress_voigt()),
+        bits(&straight.stress_voigt())
+    );
+}
+
+#[test]
+fn damaged_checkpoints_are_refused() {
+    let bytes = sheared().to_checkpoint();
+    let message = |b: &[u8]| Rve::from_checkpoint(b).expect_err("must fail").to_string();
+    assert!(message(&bytes[..bytes.len() - 1]).contains("truncated"));
+    assert!(message(&bytes[..10]).contains("truncated"));
+    let mut flipped = bytes.clone();
+    let middle = bytes.len() / 2;
+    flipped[middle] ^= 0x10;
+    assert!(message(&flipped).contains("checksum"));
+    let mut foreign = bytes.clone();
+    foreign[0] = b'X';
+    assert!(message(&foreign).contains("magic"));
+    let mut future = bytes;
+    future[8] = 99;
+    assert!(message(&future).contains("version"));
+}
+
+/// Mixed control on the frictionless lattice: ε_zz prescribed, σ_xx and
+/// σ_yy servo-controlled to 0.95 σ₀. The lattice has no Poisson coupling, so
+/// the lateral contacts must unload from δ to δ' with F(δ') = 0.95 F(δ)
+/// (Hertz: δ' = 0.95^(2/3) δ, up to the (1+ε) area factors of 3e-6), i.e.
+/// the lateral strain ε = (δ − δ') / s.
+#[test]
+fn mixed_control_holds_the_lateral_stress() {
+    let s = 2.0 * R - OVERLAP;
+    let mut rve = walled_lattice(3, R, s, 0.0, 2e-7);
+    let sigma0 = rve.stress_voigt()[0];
+    let target = 0.95 * sigma0;
+    let control = StrainControl {
+        steps: 2000,
+        stress_targets: [Some(target), Some(target), None, None, None, None],
+        relax_ratio: 1e-8,
+        relax_max_steps: 100_000,
+        stress_tolerance: Some(1e-5),
+        ..StrainControl::default()
+    };
+    let axial = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1e-6);
+    let report = rve.apply_strain(&axial, &control).expect("triaxial");
+    eprintln!("{report:?}");
+    assert!(report.relaxed, "not relaxed: {report:?}");
+    let residual = report.servo_residual.unwrap();
+    assert!(residual < 1e-5, "servo residual {residual:.2e}");
+    for k in 0..2 {
+        let err = (rve.stress_voigt()[k] - target).abs() / target.abs();
+        assert!(err <= 1e-5, "σ_{k}{k} off target by {err:.2e}");
+    }
+    let expected = OVERLAP * (1.0 - 0.95_f64.powf(2.0 / 3.0)) / s;
+    for k in 0..2 {
+        let eps = report.strain[k];
+        let err = (eps - expected).abs() / expected;
+        assert!(
+            err < 2e-3,
+            "lateral strain {eps:.6e}, expected {expected:.6e} (error {err:.2e})"
+        );
+    }
+    assert!(
+        (report.strain[2] + 1e-6).abs() < 1e-12,
+        "axial strain {}",
+        report.strain[2]
+    );
+}
