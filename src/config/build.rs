@@ -579,6 +579,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         domain,
         energy_budget: 0.0,
         poses: Vec::new(),
+        periodic: None,
     };
     system.initialise();
     Ok(RveSpec {
