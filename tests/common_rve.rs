@@ -69,3 +69,22 @@ pub fn walled_lattice(n: usize, r: f64, s: f64, friction: f64, dt: f64) -> Rve {
     )
     .expect("cell")
 }
+
+/// The same lattice in a periodic cell of side n s (no walls): every
+/// sphere has six neighbours, through the images at the faces.
+pub fn periodic_lattice(n: usize, r: f64, s: f64, friction: f64, dt: f64) -> Rve {
+    let walled = walled_lattice(n, r, s, friction, dt);
+    let (lower, upper) = (Vector3::zeros(), Vector3::repeat(n as f64 * s));
+    let mut system = DemSystem::new(
+        walled.system().particles.clone(),
+        vec![quartz(friction)],
+        Vec::new(),
+        dt,
+    );
+    system
+        .set_periodic_cell(fexdem::dem::boundary::periodic::PeriodicCell::new_box(
+            lower, upper,
+        ))
+        .expect("thick enough");
+    Rve::new(system, Cell::new(Boundary::Periodic, lower, upper)).expect("cell")
+}

@@ -128,3 +128,47 @@ fn finite_difference_tangent_agrees_with_the_analytic_stiffness() {
         }
     }
 }
+
+/// The periodic cell imposes the affine field kinematically, so the lattice
+/// follows it exactly: both tangents equal the closed form (FD up to the
+/// Hertz secant and the geometric F/s² terms, as for the walls).
+#[test]
+fn periodic_lattice_tangents_equal_the_analytic_stiffness() {
+    let rve = common_rve::periodic_lattice(3, R, spacing(), 0.0, 2e-7);
+    assert!(rve.system().walls.is_empty());
+    let (k_n, force) = hertz();
+    let s = spacing();
+    let c11 = k_n / s;
+    let sigma = rve.stress_voigt();
+    for axis in 0..3 {
+        assert_close(sigma[axis], -force / (s * s), 1e-8, "periodic σ_ii = −F/s²");
+    }
+    let projection = rve.contact_tangent(false);
+    let control = StrainControl {
+        steps: 100,
+        relax_ratio: 1e-12,
+        relax_max_steps: 20_000,
+        ..StrainControl::default()
+    };
+    let d = rve
+        .finite_difference_tangent(&control, 1e-8)
+        .expect("tangent");
+    for i in 0..6 {
+        for j in 0..6 {
+            let expected = if i == j && i < 3 { c11 } else { 0.0 };
+            let err = (projection[i][j] - expected).abs() / c11;
+            assert!(
+                err < 1e-8,
+                "periodic projection D[{i}][{j}] = {:.6e}",
+                projection[i][j]
+            );
+            let err = (d[i][j] - projection[i][j]).abs() / c11;
+            assert!(
+                err < 1e-4,
+                "periodic FD D[{i}][{j}] = {:.6e}, projection {:.6e}, difference {err:.2e}",
+                d[i][j],
+                projection[i][j]
+            );
+        }
+    }
+}

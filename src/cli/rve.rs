@@ -1,6 +1,8 @@
 //! `fexdem rve CONFIG.toml --out DIR [--threads N] [--quiet]`
 
 use crate::config::load_rve_config;
+use crate::dem::scenario::Scenario;
+use crate::dem::snapshot::StressOverrides;
 use crate::dem::system::DemSystem;
 use crate::error::Result;
 use crate::io::atomic::prepare_output_dir;
@@ -70,8 +72,10 @@ pub fn run(args: &RveArgs) -> Result<()> {
     };
     let bar = super::progress_bar(spec.scenario.step_estimate(), args.quiet);
     let stress = spec.stress;
+    let strain_path = matches!(spec.scenario, Scenario::StrainPath(_));
     let mut observe = |system: &DemSystem| -> Result<()> {
-        let report = crate::stress::evaluate(&system.stress_input(&stress));
+        let overrides = rve_overrides(system, &stress, strain_path);
+        let report = crate::stress::evaluate(&system.stress_input(&overrides));
         let mut row = crate::stress::history_values(&report);
         row.extend([
             report.kinetic_energy.total,
@@ -102,7 +106,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
     crate::io::rve_plots::plot_rve_history(&file("history.csv"), &file("plots"))?;
     let system = &spec.system;
     write_file(&file("particles.csv"), &particles_csv(system))?;
-    let input = system.stress_input(&spec.stress);
+    let input = system.stress_input(&rve_overrides(system, &spec.stress, strain_path));
     let report = crate::stress::evaluate(&input);
     write_file(&file("stress.json"), &to_json(&report)?)?;
     write_file(
@@ -120,6 +124,23 @@ pub fn run(args: &RveArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// V and x0 of the stress report: for a walled strain-path cell the
+/// parallelepiped of its affine walls (`[stress]` keys still win); the
+/// periodic cell's det h and centre come with `stress_input` itself.
+fn rve_overrides(
+    system: &DemSystem,
+    given: &StressOverrides,
+    strain_path: bool,
+) -> StressOverrides {
+    match crate::rve::cell::parallelepiped_of(system) {
+        Some((volume, centre)) if strain_path => StressOverrides {
+            volume: given.volume.or(Some(volume)),
+            origin: given.origin.or(Some(centre)),
+        },
+        _ => *given,
+    }
 }
 
 /// Pretty JSON of a report or state.

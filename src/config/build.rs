@@ -516,8 +516,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
     };
     let scenario = match (&config.cell, config.scenario.kind.as_deref()) {
         (Some(cell), Some("strain_path")) => {
-            let first = first_cell_wall.unwrap_or(0);
-            let path = super::cell::strain_path(file, cell, first, &config.stage)?;
+            let path = super::cell::strain_path(file, cell, first_cell_wall, &config.stage)?;
             super::cell::make_affine(&path.cell, &mut walls);
             Scenario::StrainPath(path)
         }
@@ -582,6 +581,9 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         periodic: None,
     };
     system.initialise();
+    if let Scenario::StrainPath(path) = &scenario {
+        super::cell::set_periodic(file, &path.cell, &mut system)?;
+    }
     Ok(RveSpec {
         system,
         scenario,

@@ -25,7 +25,7 @@ pub fn cell_box(file: &str, cell: &CellSection) -> Result<(Vector3<f64>, Vector3
 
 /// The `[[wall]]` sections of the six cell walls (`boundary = "walls"`),
 /// to be built like user walls and then made affine by [`make_affine`].
-/// Returns the index of the first cell wall.
+/// Returns the index of the first cell wall (`None` for a periodic cell).
 pub fn add_cell_walls(
     file: &str,
     cell: &CellSection,
@@ -34,11 +34,16 @@ pub fn add_cell_walls(
     match cell.boundary.as_str() {
         "walls" => {}
         "periodic" => {
-            return Err(bad(
-                file,
-                "[cell] boundary = \"periodic\" is not available in this build yet (use \"walls\")"
-                    .into(),
-            ))
+            if cell.material.is_some() || cell.friction.is_some() {
+                return Err(bad(file, "[cell] material / friction are for boundary = \"walls\" (a periodic cell has no walls)".into()));
+            }
+            if !walls.is_empty() {
+                return Err(bad(
+                    file,
+                    "[cell] boundary = \"periodic\" takes no [[wall]] entries".into(),
+                ));
+            }
+            return Ok(None);
         }
         other => {
             return Err(bad(
@@ -87,14 +92,34 @@ pub fn make_affine(cell: &Cell, walls: &mut [crate::dem::boundary::wall::Wall]) 
                 wall.area = face.area;
             }
         }
+        Boundary::Periodic => {}
     }
+}
+
+/// The periodic cell of `[cell] boundary = "periodic"` set on the system
+/// (particles wrapped into it; its thickness checked).
+pub fn set_periodic(
+    file: &str,
+    cell: &Cell,
+    system: &mut crate::dem::system::DemSystem,
+) -> Result<()> {
+    if cell.boundary != Boundary::Periodic {
+        return Ok(());
+    }
+    let periodic = crate::dem::boundary::periodic::PeriodicCell::new_box(
+        cell.reference_lower,
+        cell.reference_upper,
+    );
+    system
+        .set_periodic_cell(periodic)
+        .map_err(|e| bad(file, format!("[cell] box: {e}")))
 }
 
 /// The typed `strain_path` scenario of `[cell]` and the `[[stage]]`s.
 pub fn strain_path(
     file: &str,
     cell: &CellSection,
-    first_wall: usize,
+    first_wall: Option<usize>,
     stages: &[StageSection],
 ) -> Result<StrainPath> {
     let (lower, upper) = cell_box(file, cell)?;
@@ -110,7 +135,14 @@ pub fn strain_path(
         .map(|(k, s)| stage(file, k, s))
         .collect::<Result<Vec<_>>>()?;
     Ok(StrainPath {
-        cell: Cell::new(Boundary::Walls { first_wall }, lower, upper),
+        cell: Cell::new(
+            match first_wall {
+                Some(first_wall) => Boundary::Walls { first_wall },
+                None => Boundary::Periodic,
+            },
+            lower,
+            upper,
+        ),
         stages,
     })
 }

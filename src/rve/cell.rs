@@ -13,7 +13,9 @@
 //! * `walls`: six affine walls on the faces of the box (the walls of
 //!   indices `first_wall .. first_wall + 6`, order −x, +x, −y, +y, −z, +z
 //!   faces, normals pointing into the box);
-//! * `periodic`: reserved for the periodic cell of the engine.
+//! * `periodic`: the engine's periodic cell (`DemSystem::periodic`, see
+//!   `dem::boundary::periodic`), whose edges `h = F h₀` follow L with the
+//!   step map `exp(Δt L)`; the cell reads F back as `h h₀⁻¹`.
 
 use crate::dem::boundary::wall::{Wall, WallMotion};
 use crate::dem::system::DemSystem;
@@ -25,6 +27,8 @@ use serde::{Deserialize, Serialize};
 pub enum Boundary {
     /// Six affine walls, `system.walls[first_wall..first_wall + 6]`.
     Walls { first_wall: usize },
+    /// The periodic cell `system.periodic` (no walls).
+    Periodic,
 }
 
 /// Geometry and kinematics of the cell.
@@ -133,13 +137,30 @@ impl Cell {
                     };
                 }
             }
+            Boundary::Periodic => {
+                if let Some(periodic) = system.periodic.as_mut() {
+                    periodic.velocity_gradient = l;
+                }
+            }
         }
     }
 
-    /// `F ← (I + L Δt) F` for a step in which the boundary moved.
-    pub fn advance(&mut self, dt: f64) {
-        self.deformation_gradient =
-            (Matrix3::identity() + self.velocity_gradient * dt) * self.deformation_gradient;
+    /// Update F after a step in which the boundary moved: walls
+    /// `F ← (I + L Δt) F` (the walls' own map), periodic `F = h h₀⁻¹`.
+    pub fn advance(&mut self, system: &DemSystem, dt: f64) {
+        match self.boundary {
+            Boundary::Walls { .. } => {
+                self.deformation_gradient =
+                    (Matrix3::identity() + self.velocity_gradient * dt) * self.deformation_gradient;
+            }
+            Boundary::Periodic => {
+                if let Some(periodic) = &system.periodic {
+                    let h0 = self.reference_upper - self.reference_lower;
+                    self.deformation_gradient =
+                        periodic.h * Matrix3::from_diagonal(&h0.map(|c| 1.0 / c));
+                }
+            }
+        }
     }
 
     /// Current face areas (Nanson) written to the walls (for the tractions
@@ -158,6 +179,7 @@ impl Cell {
                     system.walls[first_wall + face].area = Some(det * (cofactor * n0).norm() * a0);
                 }
             }
+            Boundary::Periodic => {}
         }
     }
 }

@@ -202,7 +202,7 @@ pub fn apply_increment(
         let moves = system.drift_pending;
         system.step()?;
         if moves {
-            cell.advance(dt);
+            cell.advance(system, dt);
         }
         cell.update_wall_areas(system);
         if !ramping {

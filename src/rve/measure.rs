@@ -1,6 +1,7 @@
 //! The cheap per-step measurement the servo needs: Bagi's stress, eq. (3),
 //! `σ = (1/V) [Σ_I f^c ⊗ l^c + Σ_E f^e ⊗ l^e]` (Pa, tension positive) with
-//! `l^c = x_B − x_A` and `l^e = x^e − x_p` (DESIGN.md pairing), and an
+//! `l^c = x_B − x_A` (through the periodic image in a periodic cell,
+//! `DemSystem::branch_vector`) and `l^e = x^e − x_p` (DESIGN.md pairing), and an
 //! estimate of the diagonal of the contact stiffness in Voigt form,
 //! `K_I = (1/V) Σ k_n (sym(n ⊗ l))_I²` (Pa), the gain scale of the stress
 //! servo. No allocation; the full report is `stress::evaluate`.
@@ -20,16 +21,6 @@ pub struct Measurement {
     pub stiffness: [f64; 6],
 }
 
-/// Branch vector `l = x_B − x_A` of pair `k` of the neighbour list (m).
-#[inline]
-pub fn branch_vector(system: &DemSystem, k: usize) -> Vector3<f64> {
-    let (a, b) = (
-        system.neighbours.pair_i[k] as usize,
-        system.neighbours.pair_j[k] as usize,
-    );
-    system.particles.position[b] - system.particles.position[a]
-}
-
 /// Every touching contact as (force on A f (N), unit normal n from A to
 /// the other body, branch vector l (m), k_n (N/m), the law's slot), walls
 /// and loads included (loads: no stiffness, n = 0). `visit` is called in a
@@ -43,7 +34,7 @@ pub fn for_each_contact(
             visit(
                 &r.force,
                 &r.normal,
-                &branch_vector(system, k),
+                &system.branch_vector(k),
                 ContactSlot::Pair(k),
             );
         }

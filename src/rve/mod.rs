@@ -47,7 +47,8 @@ pub struct Rve {
 impl Rve {
     /// An RVE of `system` in `cell` (for walls: the six affine walls must
     /// be `system.walls[first_wall..first_wall + 6]`, see
-    /// [`Cell::face_walls`]). A fresh system (step 0, never evaluated) has
+    /// [`Cell::face_walls`]; periodic: `system.periodic` must be set, on the
+    /// cell's reference box). A fresh system (step 0, never evaluated) has
     /// its forces evaluated in place.
     pub fn new(system: DemSystem, cell: Cell) -> Result<Rve> {
         match cell.boundary {
@@ -68,6 +69,13 @@ impl Rve {
                         "RVE cell: walls {first_wall}..{} must be the six affine face walls (Cell::face_walls)",
                         first_wall + 6
                     )));
+                }
+            }
+            Boundary::Periodic => {
+                if system.periodic.is_none() {
+                    return Err(FexdemError::BadInput(
+                        "RVE cell: boundary = periodic needs the engine's periodic cell (DemSystem::set_periodic_cell)".into(),
+                    ));
                 }
             }
         }
