@@ -47,7 +47,9 @@ pub struct Rve {
 impl Rve {
     /// An RVE of `system` in `cell` (for walls: the six affine walls must
     /// be `system.walls[first_wall..first_wall + 6]`, see
-    /// [`Cell::face_walls`]).
+    /// [`Cell::face_walls`]; periodic: `system.periodic` must be set, on the
+    /// cell's reference box). A fresh system (step 0, never evaluated) has
+    /// its forces evaluated in place.
     pub fn new(system: DemSystem, cell: Cell) -> Result<Rve> {
         match cell.boundary {
             Boundary::Walls { first_wall } => {
@@ -69,10 +71,22 @@ impl Rve {
                     )));
                 }
             }
+            Boundary::Periodic => {
+                if system.periodic.is_none() {
+                    return Err(FexdemError::BadInput(
+                        "RVE cell: boundary = periodic needs the engine's periodic cell (DemSystem::set_periodic_cell)".into(),
+                    ));
+                }
+            }
         }
         let mut rve = Rve { system, cell };
         let (system, cell) = rve.parts_mut();
         cell.update_wall_areas(system);
+        // A fresh state: evaluate its contacts so that stress and tangents
+        // are defined before the first increment (forces only, no motion).
+        if system.step == 0 && !system.drift_pending && system.contacts.result.is_empty() {
+            system.evaluate_only()?;
+        }
         Ok(rve)
     }
 
