@@ -45,7 +45,7 @@ fn a_classical_problem_runs_and_writes_its_outputs() {
     }
 }
 
-/// The embedded default (FE²-DEM triaxial column, 16 RVEs) runs to the
+/// The embedded default (FE²-DEM triaxial column, 8 RVEs) runs to the
 /// end and leaves no inputs among the results. It takes minutes:
 /// `cargo test --release --test cli_couple -- --ignored`.
 #[test]
@@ -66,8 +66,8 @@ fn the_embedded_default_runs_and_writes_its_outputs() {
         "load_displacement.csv",
         "stress_strain.csv",
         "mesh.pvd",
-        "mesh_0010.vtu",
-        "rve_0000_0010.vtp",
+        "mesh_0008.vtu",
+        "rve_0000_0008.vtp",
         "plots/load_displacement.png",
         "plots/stress_strain.png",
         "checkpoint/checkpoint.json",
