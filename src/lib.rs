@@ -6,9 +6,11 @@
 
 pub mod cli;
 pub mod config;
+pub mod coupling;
 pub mod dem;
 pub mod error;
 pub mod fem;
 pub mod fuzzing;
 pub mod io;
+pub mod rve;
 pub mod stress;
