@@ -136,3 +136,49 @@ fn mixed_control_holds_the_lateral_stress() {
         report.strain[2]
     );
 }
+
+/// Objectivity: a rigid rotation of the walled RVE (skew L: 0.05 rad about
+/// z, after an anisotropic compression) leaves the principal stresses
+/// unchanged and rotates the tensor, σ' = Q σ Qᵀ, both to < 1e-3 relative.
+/// (The affine step map exp(Δt L) is orthogonal for a skew L; the map
+/// I + Δt L would stretch the cell by θ²/(2n), ~1e-3 of this stress.)
+#[test]
+fn rigid_rotation_keeps_the_principal_stresses() {
+    let mut rve = walled_lattice(3, R, 2.0 * R - OVERLAP, 0.0, 2e-7);
+    let relax = StrainControl {
+        steps: 2000,
+        relax_ratio: 1e-9,
+        relax_max_steps: 100_000,
+        ..StrainControl::default()
+    };
+    let squeeze = Matrix3::new(-1e-5, 0.0, 0.0, 0.0, -4e-6, 0.0, 0.0, 0.0, 0.0);
+    rve.apply_strain(&squeeze, &relax).unwrap();
+    let before = rve.stress();
+    let theta = 0.05;
+    let spin = Matrix3::new(0.0, -theta, 0.0, theta, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let rotate = StrainControl {
+        steps: 20_000,
+        ..relax.clone()
+    };
+    let report = rve.apply_strain(&spin, &rotate).unwrap();
+    assert!(report.relaxed, "{report:?}");
+    let after = rve.stress();
+    let principal = |s: &Matrix3<f64>| {
+        let mut e: Vec<f64> = s.symmetric_eigenvalues().iter().copied().collect();
+        e.sort_by(f64::total_cmp);
+        e
+    };
+    let (p0, p1) = (principal(&before), principal(&after));
+    let scale = p0.iter().map(|x| x.abs()).fold(0.0, f64::max);
+    for (a, b) in p0.iter().zip(&p1) {
+        assert!(
+            (a - b).abs() < 1e-3 * scale,
+            "principal stresses {p0:?} → {p1:?}"
+        );
+    }
+    let q = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), theta);
+    let expected = q.matrix() * before * q.matrix().transpose();
+    let err = (after - expected).norm() / before.norm();
+    assert!(err < 1e-3, "σ' − Q σ Qᵀ: relative {err:.2e}");
+    eprintln!("principal {p0:?} → {p1:?}, rotated-tensor error {err:.2e}");
+}

@@ -4,9 +4,10 @@
 //! Material points of the cell follow `x = c + F (X − c)` about the fixed
 //! centre c of the reference box, so the velocity field is
 //! `v(x) = L (x − c)` with `Ḟ = L F`. Over one step the engine applies
-//! `I + L Δt` (see `dem::boundary::wall`), and the cell updates
-//! `F ← (I + L Δt) F` in the same step, so F and the walls stay consistent
-//! to round-off. Volume `V = det F · V₀`; a face of reference normal N₀ and
+//! the step map `exp(Δt L)` (see `dem::boundary::wall`; the periodic cell
+//! uses the same map), and the cell updates `F ← exp(Δt L) F` in the same
+//! step, so F and the walls stay consistent to round-off; a constant L
+//! over n steps gives `F = exp(n Δt L)` (a rigid rotation stays one). Volume `V = det F · V₀`; a face of reference normal N₀ and
 //! area A₀ has the current area `A = det F |F⁻ᵀ N₀| A₀` (Nanson).
 //!
 //! Boundary kinds:
@@ -146,12 +147,14 @@ impl Cell {
     }
 
     /// Update F after a step in which the boundary moved: walls
-    /// `F ← (I + L Δt) F` (the walls' own map), periodic `F = h h₀⁻¹`.
+    /// `F ← exp(Δt L) F` (the walls' own map), periodic `F = h h₀⁻¹`.
     pub fn advance(&mut self, system: &DemSystem, dt: f64) {
         match self.boundary {
             Boundary::Walls { .. } => {
-                self.deformation_gradient =
-                    (Matrix3::identity() + self.velocity_gradient * dt) * self.deformation_gradient;
+                if self.velocity_gradient != Matrix3::zeros() {
+                    self.deformation_gradient =
+                        (self.velocity_gradient * dt).exp() * self.deformation_gradient;
+                }
             }
             Boundary::Periodic => {
                 if let Some(periodic) = &system.periodic {

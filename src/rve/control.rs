@@ -3,7 +3,9 @@
 //! An increment ΔH (a symmetric small-strain increment Δε, or a full
 //! displacement-gradient increment whose skew part is a rotation) is
 //! applied uniformly over `steps` time steps: the velocity gradient is
-//! `L = ΔH / (steps Δt)`. Components listed in `stress_targets` are
+//! `L = ΔH / (steps Δt)`, a constant rate, so the cell's deformation
+//! gradient grows by `exp(ΔH)` (= I + ΔH to second order in the
+//! increment). Components listed in `stress_targets` are
 //! servo-controlled instead: their strain rate (the symmetric part of L
 //! for that component; engineering shear rate γ̇ for xy, yz, zx) follows
 //!

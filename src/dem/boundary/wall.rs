@@ -19,10 +19,12 @@
 //!
 //! Affine motion (the walled RVE of `crate::rve`): the whole space moves
 //! with the homogeneous velocity field `v(x) = L (x − c)` about a fixed
-//! centre c, so over a step `x ↦ c + (I + L Δt)(x − c)`. A wall point
-//! follows that map and its normal follows `n ↦ (I + L Δt)⁻ᵀ n / |·|`,
-//! so the plane stays the image of its reference plane under the
-//! accumulated deformation gradient `F = Π (I + L Δt)` (six such walls on
+//! centre c, so over a step `x ↦ c + A (x − c)` with the step map
+//! `A = exp(Δt L)` (exactly orthogonal for a rotation, skew L, so a rigid
+//! rotation does not stretch the cell). A wall point follows that map and
+//! its normal follows `n ↦ A⁻ᵀ n / |·|`, so the plane stays the image of
+//! its reference plane under the accumulated deformation gradient
+//! `F = Π exp(Δt L)` (six such walls on
 //! the faces of a box bound the parallelepiped F·box). The velocity of the
 //! wall at a contact point x is `L (x − c)`, not one translation velocity.
 
@@ -138,7 +140,7 @@ impl Wall {
     }
 
     /// Move the wall over one step Δt (s): translate by `velocity Δt`, or,
-    /// for an affine wall, map point and normal by `I + L Δt` (module doc);
+    /// for an affine wall, map point and normal by `exp(Δt L)` (module doc);
     /// `velocity` then holds the velocity `L (p − c)` of its point p.
     pub fn advance(&mut self, dt: f64) {
         let WallMotion::Affine {
@@ -149,7 +151,11 @@ impl Wall {
             self.point += self.velocity * dt;
             return;
         };
-        let map = Matrix3::identity() + velocity_gradient * dt;
+        if *velocity_gradient == Matrix3::zeros() {
+            self.velocity = Vector3::zeros();
+            return;
+        }
+        let map = (velocity_gradient * dt).exp();
         self.point = centre + map * (self.point - centre);
         if let Some(inverse) = map.try_inverse() {
             self.normal = (inverse.transpose() * self.normal).normalize();
