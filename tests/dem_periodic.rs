@@ -149,10 +149,15 @@ fn contact_across_the_boundary_equals_the_same_contact_inside() {
         let mut system = spheres(&material, &[a, b], periodic.then_some(cell), 1e-7);
         system.evaluate_only().unwrap();
         assert_eq!(system.contacts.touching(), 1);
+        let stability = fexdem::dem::stability::stability_sums(&system);
         (
             system.particles.force[0],
             system.particles.torque[0],
             system.particles.torque[1],
+            [
+                (stability[0].stiffness, stability[0].damping),
+                (stability[1].stiffness, stability[1].damping),
+            ],
         )
     };
     let xi = Vector3::new(side - 0.5 * R, 5.0 * R, 5.0 * R);
@@ -178,6 +183,14 @@ fn contact_across_the_boundary_equals_the_same_contact_inside() {
             (other.2 - inside.2).norm() < 1e-12 * scale * R,
             "{name}: torque j"
         );
+        // The explicit-stability sums see the same lever arms: particle j's
+        // arm runs from its image, not from its wrapped centroid.
+        for (k, (a, b)) in other.3.iter().zip(&inside.3).enumerate() {
+            assert!(
+                (a.0 - b.0).abs() <= 1e-9 * b.0 && (a.1 - b.1).abs() <= 1e-9 * b.1,
+                "{name}: stability sums of particle {k}: {a:?} vs {b:?}"
+            );
+        }
     }
     // The tangential part is nonzero: L l and the spins do enter.
     let normal = branch.normalize();

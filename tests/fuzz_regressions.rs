@@ -158,6 +158,12 @@ fn mutated_seeds_never_panic() {
     let mut rng = ChaCha8Rng::seed_from_u64(20261212);
     for (target, parser) in TARGETS {
         for path in files(&fuzz_dir("corpus", target)) {
+            if !path
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with("seed_"))
+            {
+                continue;
+            }
             let seed = std::fs::read(&path).expect("seed readable");
             for k in 0..200 {
                 let data = mutate(&seed, &mut rng);

@@ -82,15 +82,11 @@ impl StabilitySums {
 }
 
 /// `w = 1/m + (r × n)ᵀ J⁻¹ (r × n)` (1/kg) of particle `i` for a normal
-/// force along `normal` applied at `point`.
-fn normal_mobility(
-    system: &DemSystem,
-    i: usize,
-    point: &Vector3<f64>,
-    normal: &Vector3<f64>,
-) -> f64 {
+/// force along `normal` applied at the arm `arm` = contact point − centroid
+/// (in a periodic cell, from the image of the centroid the contact sees).
+fn normal_mobility(system: &DemSystem, i: usize, arm: &Vector3<f64>, normal: &Vector3<f64>) -> f64 {
     let p = &system.particles;
-    let lever = (point - p.position[i]).cross(normal);
+    let lever = arm.cross(normal);
     let body = p.orientation[i].inverse_transform_vector(&lever);
     let inertia = p.inertia[i];
     1.0 / p.mass[i]
@@ -105,11 +101,11 @@ pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
     let p = &system.particles;
     let n_materials = system.materials.len();
     let mut sums = vec![StabilitySums::default(); p.len()];
-    let mut add = |i: usize, k: f64, c: f64, point: &Vector3<f64>, normal: &Vector3<f64>| {
+    let mut add = |i: usize, k: f64, c: f64, arm: &Vector3<f64>, normal: &Vector3<f64>| {
         if p.fixed[i] {
             return;
         }
-        let w = normal_mobility(system, i, point, normal);
+        let w = normal_mobility(system, i, arm, normal);
         let s = &mut sums[i];
         s.stiffness += k * w;
         s.damping += c * w;
@@ -125,8 +121,12 @@ pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
         );
         let law = &system.pair_laws[p.material[i] * n_materials + p.material[j]];
         let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
-        add(i, r.normal_stiffness, c, &r.point, &r.normal);
-        add(j, r.normal_stiffness, c, &r.point, &r.normal);
+        // the arm of j runs from its image x_i + branch (x_j itself
+        // without a periodic cell) to the contact point
+        let arm_i = r.point - p.position[i];
+        let arm_j = arm_i - system.branch_vector(k);
+        add(i, r.normal_stiffness, c, &arm_i, &r.normal);
+        add(j, r.normal_stiffness, c, &arm_j, &r.normal);
     }
     let n_walls = system.walls.len();
     for (slot, r) in system.wall_results.iter().enumerate() {
@@ -136,7 +136,7 @@ pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
         let (i, w) = (slot / n_walls, slot % n_walls);
         let law = &system.wall_laws[w * n_materials + p.material[i]];
         let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
-        add(i, r.normal_stiffness, c, &r.point, &r.normal);
+        add(i, r.normal_stiffness, c, &(r.point - p.position[i]), &r.normal);
     }
     sums
 }
