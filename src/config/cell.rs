@@ -195,9 +195,19 @@ fn stage(file: &str, k: usize, s: &StageSection) -> Result<Stage> {
         Some(t) => Some(positive("stress_tolerance", Some(t), 0.0)?),
         None => None,
     };
+    let friction = match s.friction {
+        Some(mu) if !(mu.is_finite() && mu >= 0.0) => {
+            return Err(bad(
+                file,
+                format!("{key}.friction must be a friction coefficient ≥ 0, got {mu}"),
+            ))
+        }
+        other => other,
+    };
     Ok(Stage {
         name: s.name.clone().unwrap_or_else(|| format!("{}", k + 1)),
         strain,
+        friction,
         control: StrainControl {
             steps,
             stress_targets,

@@ -236,6 +236,8 @@ pub struct StageSection {
     /// Relaxation also waits for the servo residual to drop below this.
     pub stress_tolerance: Option<f64>,
     pub check_every: Option<u64>,
+    /// Particle–particle friction μ of all pair laws from this stage on.
+    pub friction: Option<f64>,
 }
 
 /// `stress = { xx = .., yy = .., ... }` of a stage.

@@ -104,6 +104,7 @@ impl Rve {
         let mut rve = Rve::new(spec.system, path_spec.cell.clone())?;
         let mut reports = Vec::with_capacity(path_spec.stages.len());
         for stage in &path_spec.stages {
+            stage.set_up(&mut rve.system);
             reports.push(rve.apply_strain_named(&stage.strain, &stage.control, &stage.name)?);
         }
         Ok((rve, reports))

@@ -5,6 +5,13 @@
 //! (`stress = { xx = -1e5, yy = -1e5, zz = -1e5 }`) followed by a drained
 //! triaxial compression (`strain = [[0,0,0],[0,0,0],[0,0,-0.05]]`,
 //! `stress = { xx = -1e5, yy = -1e5 }`).
+//!
+//! `friction = μ` on a stage sets the particle–particle Coulomb friction
+//! coefficient of every material and pair law (`|F_t| ≤ μ F_n`) from that
+//! stage on (walls keep theirs): e.g. a dense specimen is consolidated at
+//! μ = 0 … 0.1 and then sheared at μ = 0.5. Existing contacts keep their
+//! tangential spring, which is clipped to the new Coulomb limit at their
+//! next evaluation.
 
 use super::cell::Cell;
 use super::control::{apply_increment, StageReport, StrainControl};
@@ -18,7 +25,30 @@ pub struct Stage {
     pub name: String,
     /// Increment ΔH applied over `control.steps` (symmetric: a strain).
     pub strain: Matrix3<f64>,
+    /// Particle–particle friction μ set at the start of this stage
+    /// (`None`: unchanged).
+    pub friction: Option<f64>,
     pub control: StrainControl,
+}
+
+impl Stage {
+    /// Apply this stage's friction change (if any) to `system`.
+    pub fn set_up(&self, system: &mut DemSystem) {
+        if let Some(mu) = self.friction {
+            set_particle_friction(system, mu);
+        }
+    }
+}
+
+/// Set the particle–particle friction coefficient μ of all materials and
+/// all pair laws of `system` (walls unchanged).
+pub fn set_particle_friction(system: &mut DemSystem, friction: f64) {
+    for material in &mut system.materials {
+        material.friction = friction;
+    }
+    for law in &mut system.pair_laws {
+        law.friction = friction;
+    }
 }
 
 /// The typed `strain_path` scenario.
@@ -58,6 +88,7 @@ impl StrainPath {
             Ok(())
         };
         for stage in &self.stages {
+            stage.set_up(system);
             reports.push(apply_increment(
                 system,
                 &mut cell,
