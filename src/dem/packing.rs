@@ -27,11 +27,55 @@ pub struct GenerateSpec {
 /// Attempts per particle before giving up.
 const ATTEMPTS_PER_PARTICLE: usize = 2000;
 
+/// Most particles a `generate` request may ask for (memory and run time
+/// grow with it; a number read from a file must not exhaust the machine).
+pub const MAX_GENERATED_PARTICLES: usize = 10_000_000;
+
+/// Densest packing fraction of equal spheres, π/√18 (Kepler).
+const DENSEST_SPHERE_FRACTION: f64 = 0.7405;
+
+/// Refuse requests that cannot be met or would not fit in memory: more
+/// than [`MAX_GENERATED_PARTICLES`], or a solid volume of `count` spheres
+/// of the smallest radius beyond the densest packing of the box.
+fn check_request(spec: &GenerateSpec, extent: &Vector3<f64>) -> Result<()> {
+    if spec.count > MAX_GENERATED_PARTICLES {
+        return Err(FexdemError::BadInput(format!(
+            "[particles] generate: n = {} is more than the {MAX_GENERATED_PARTICLES} particles a generated specimen may have",
+            spec.count
+        )));
+    }
+    let volume = extent.x.max(0.0) * extent.y.max(0.0) * extent.z.max(0.0);
+    let solid = spec.count as f64 * super::shape::sphere_volume(spec.radius_min);
+    if solid > DENSEST_SPHERE_FRACTION * volume {
+        return Err(FexdemError::BadInput(format!(
+            "[particles] generate: {} spheres of radius ≥ {:.4e} m need {solid:.4e} m³ of solid, more than the densest packing of the {volume:.4e} m³ box; enlarge `box` or reduce `n`",
+            spec.count, spec.radius_min
+        )));
+    }
+    Ok(())
+}
+
+/// Edge of the search grid: one diameter 2 r_max, coarser only when a
+/// sparse request in a large box would need more than
+/// max(8 n, 2²⁰) cells (the grid then stays O(n) in memory).
+fn grid_cell(extent: &Vector3<f64>, r_max: f64, count: usize) -> f64 {
+    let max_cells = (8 * count).max(1 << 20) as f64;
+    let cells = (0..3)
+        .map(|k| (extent[k] / (2.0 * r_max)).max(1.0))
+        .product::<f64>();
+    if cells <= max_cells {
+        2.0 * r_max
+    } else {
+        2.0 * r_max * (cells / max_cells).cbrt()
+    }
+}
+
 /// Centres and radii of `count` non-overlapping spheres, radii uniform in
 /// [radius_min, radius_max], centres uniform in the box shrunk by the radius.
 /// Radii are drawn first and placed largest first, which lets dense
 /// requests succeed. Fails with a message when the box is too small.
 pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
+    check_request(spec, &(spec.upper - spec.lower))?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut radii: Vec<f64> = (0..spec.count)
         .map(|_| {
@@ -43,8 +87,8 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
         })
         .collect();
     radii.sort_by(|a, b| b.total_cmp(a));
-    let cell = 2.0 * spec.radius_max;
     let extent = spec.upper - spec.lower;
+    let cell = grid_cell(&extent, spec.radius_max, spec.count);
     let dims = [0, 1, 2].map(|k| ((extent[k] / cell).ceil() as usize).max(1));
     let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
         [0, 1, 2].map(|k| (((x[k] - spec.lower[k]) / cell) as usize).min(dims[k] - 1))
@@ -114,6 +158,7 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
 /// `4 r_max` (a sphere would meet its own images; the engine needs more,
 /// see `PeriodicCell::check_thickness`) or the cell is too full.
 pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
+    check_request(spec, &(spec.upper - spec.lower))?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
     let mut radii: Vec<f64> = (0..spec.count)
         .map(|_| {
@@ -134,7 +179,7 @@ pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>,
             4.0 * r_max
         )));
     }
-    let cell = 2.0 * r_max;
+    let cell = grid_cell(&extent, r_max, spec.count);
     let dims = [0, 1, 2].map(|k| ((extent[k] / cell).floor() as usize).max(1));
     let cell_of = |x: &Vector3<f64>| -> [usize; 3] {
         [0, 1, 2].map(|k| {
