@@ -89,3 +89,70 @@ fn gauss_point_increments_per_core_second() {
         );
     }
 }
+
+/// Diagnostic (issue 7, Newton's slow contraction): the contact-projection
+/// tangent of the consolidated 200-sphere RVE against the secant stiffness
+/// of a relaxed increment of the default's size, Δσ / Δε for
+/// Δε_zz = −0.25 % and against finite-difference tangents (h = 1e-5 and
+/// 1e-4). Prints the zz-zz and xx-zz entries (Pa).
+#[test]
+#[ignore]
+fn contact_tangent_against_the_secant_of_a_default_increment() {
+    // FEXDEM_TANGENT_RVE=periodic: the consolidation stage of
+    // rve/periodic_triaxial.toml (300 spheres, periodic cell) instead
+    let rve = if std::env::var("FEXDEM_TANGENT_RVE").as_deref() == Ok("periodic") {
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/rve/periodic_triaxial.toml"
+        ))
+        .expect("rve/periodic_triaxial.toml");
+        let consolidation = text
+            .split("[[stage]]\nname = \"triaxial\"")
+            .next()
+            .unwrap_or(&text)
+            .to_string()
+            + "\n[output]\nvtk = false\n";
+        let path = std::env::temp_dir().join("fexdem-coupling-bench-periodic.toml");
+        std::fs::write(&path, consolidation).expect("write RVE config");
+        Rve::from_config_file(&path)
+            .expect("periodic consolidation")
+            .0
+    } else {
+        consolidated(200, 0.0195)
+    };
+    let contact = rve.contact_tangent(true);
+    let settings = RvePointSettings {
+        tangent: TangentSpec::Contact,
+        min_steps: 50,
+        max_strain_per_step: 2e-6,
+        relax_ratio: 1e-2,
+        relax_max_steps: 1000,
+        fd_perturbation: 1e-5,
+    };
+    let s0 = rve.stress_voigt();
+    let mut deformed = rve.clone();
+    let de = -2.5e-3;
+    let increment = nalgebra::Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, de);
+    deformed
+        .apply_strain(&increment, &settings.control(de.abs()))
+        .expect("increment");
+    let s1 = deformed.stress_voigt();
+    eprintln!(
+        "contact tangent: C_zzzz = {:.3e}, C_xxzz = {:.3e} Pa",
+        contact[2][2], contact[0][2]
+    );
+    eprintln!(
+        "secant of Δε_zz = -0.25 % (lateral strain fixed): Δσ_zz/Δε = {:.3e}, Δσ_xx/Δε = {:.3e} Pa",
+        (s1[2] - s0[2]) / de,
+        (s1[0] - s0[0]) / de
+    );
+    for h in [1e-5, 1e-4] {
+        let d = rve
+            .finite_difference_tangent(&settings.control(h), h)
+            .expect("finite differences");
+        eprintln!(
+            "finite-difference tangent h = {h:e}: C_zzzz = {:.3e}, C_xxzz = {:.3e} Pa",
+            d[2][2], d[0][2]
+        );
+    }
+}
