@@ -53,6 +53,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
         .map(String::from),
     );
     header.extend(wall_columns(spec.system.walls.len()));
+    header.extend(crate::dem::energy::ENERGY_COLUMNS.map(String::from));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
     let mut history = CsvWriter::create(&file("history.csv"), &header)?;
     let mut contacts = if spec.contact_history {
@@ -80,6 +81,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
             report.void_ratio.unwrap_or(f64::NAN),
         ]);
         row.extend(wall_values(system));
+        row.extend(system.energy.history_values());
         let mut fields = vec![Field::Int(system.step as i64), Field::F64(system.time)];
         fields.extend(row.into_iter().map(Field::F64));
         history.write_fields(&fields)?;

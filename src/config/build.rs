@@ -556,6 +556,7 @@ fn build(config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         energy_budget: 0.0,
         poses: Vec::new(),
         periodic: None,
+        energy: Default::default(),
     };
     system.initialise();
     Ok(RveSpec {

@@ -6,6 +6,7 @@ pub mod boundary;
 pub mod broadphase;
 pub mod contact;
 pub mod ellipsoid;
+pub mod energy;
 pub mod integrate;
 pub mod material;
 pub mod packing;

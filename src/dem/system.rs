@@ -29,6 +29,7 @@ use super::contact::{PairContacts, PairResult};
 use super::ellipsoid::{
     ellipsoid_contact, ellipsoid_plane_contact, may_touch, ContactResult, EllipsoidPose,
 };
+use super::energy::EnergyAudit;
 use super::integrate;
 use super::material::{Material, PairLaw};
 use super::particles::{ParticleShape, Particles};
@@ -87,6 +88,8 @@ pub struct DemSystem {
     /// (open space, walls). With a cell, `particles.velocity` holds the
     /// fluctuating velocity ṽ = v − L (x − x_c) (`boundary::periodic`).
     pub periodic: Option<PeriodicCell>,
+    /// The running energy balance (`energy` module), updated once per step.
+    pub energy: EnergyAudit,
 }
 
 impl DemSystem {
@@ -110,6 +113,7 @@ impl DemSystem {
         self.neighbours.pair_i.clear();
         self.neighbours.pair_j.clear();
         self.energy_budget = self.kinetic_energy();
+        self.energy = EnergyAudit::default();
         self.poses.clear();
         if self.particles.has_ellipsoids() {
             self.initialise_poses();
@@ -166,6 +170,7 @@ impl DemSystem {
             self.dt,
         );
         self.drift_pending = true;
+        self.update_energy_audit();
         self.account_boundary_work();
         self.check_state()
     }
@@ -243,6 +248,13 @@ impl DemSystem {
         } else {
             self.particles.angular_velocity[i]
         }
+    }
+
+    /// Take this step into the energy audit (state at the force instant).
+    fn update_energy_audit(&mut self) {
+        let mut audit = std::mem::take(&mut self.energy);
+        audit.update(self);
+        self.energy = audit;
     }
 
     fn move_walls(&mut self) {
@@ -435,6 +447,7 @@ impl DemSystem {
                         relative_velocity,
                         radius_effective: g.radius_effective,
                         mass_effective,
+                        previous_overlap: result[k].overlap,
                     };
                     let law = &laws[p.material[i] * n_materials + p.material[j]];
                     let f = hertz_mindlin(&kinematics, law, &mut history[k], dt);
@@ -454,6 +467,9 @@ impl DemSystem {
                         mass_effective,
                         point: g.point,
                         normal: g.normal,
+                        damping_force: f.damping_force,
+                        elastic_energy: f.elastic_energy,
+                        friction_work: f.friction_work,
                     };
                 }
                 None
@@ -505,6 +521,7 @@ impl DemSystem {
                         relative_velocity: wall.velocity - velocity_particle,
                         radius_effective,
                         mass_effective: p.mass[i],
+                        previous_overlap: result[w].overlap,
                     };
                     let law = &laws[w * n_materials + p.material[i]];
                     let f = hertz_mindlin(&kinematics, law, &mut history[w], dt);
@@ -519,6 +536,9 @@ impl DemSystem {
                         mass_effective: p.mass[i],
                         point,
                         normal: n,
+                        damping_force: f.damping_force,
+                        elastic_energy: f.elastic_energy,
+                        friction_work: f.friction_work,
                     };
                 }
             });
@@ -936,6 +956,7 @@ impl DemSystem {
             energy_budget: 0.0,
             poses: Vec::new(),
             periodic: None,
+            energy: EnergyAudit::default(),
         };
         system.initialise();
         system

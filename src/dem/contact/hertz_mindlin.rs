@@ -70,6 +70,9 @@ pub struct ContactKinematics {
     pub radius_effective: f64,
     /// Effective mass m* (kg).
     pub mass_effective: f64,
+    /// Overlap of the previous step (m), 0 for a new contact: the stiffness
+    /// k_t of the spring energy stored before this step (energy audit).
+    pub previous_overlap: f64,
 }
 
 /// What the law returns for one contact.
@@ -83,6 +86,19 @@ pub struct ContactForce {
     pub tangential_force: f64,
     /// Hertz tangent normal stiffness k_n (N/m), for the stable time step.
     pub normal_stiffness: f64,
+    /// The viscous part of `force` actually applied (N, on A): normal
+    /// `−(F_N − F_e) n` (the clamp included) plus the tangential dashpot
+    /// `c_t v_t` while sticking; its power `−F_d · v_rel` is dissipated.
+    pub damping_force: Vector3<f64>,
+    /// Elastic energy stored in the contact (J): Hertz `(8/15) E* sqrt(R*) δ^{5/2}
+    /// = (2/5) F_e δ` plus the tangential spring `|F_s|² / (2 k_t)`.
+    pub elastic_energy: f64,
+    /// Coulomb work of a sliding step (J), 0 while sticking: the work of
+    /// the tangential force over the step, `½ (F_s,old + F_t) · v_t Δt`, less
+    /// the change of the stored spring energy `|F_s|²/(2 k_t)` (k_t of the
+    /// previous and of this overlap); at constant k_t this is `½ (F_s,old +
+    /// F_t) · Δs` with the slip increment `Δs = (F_s* − F_t) / k_t`.
+    pub friction_work: f64,
 }
 
 /// Evaluate the law and advance the tangential spring force `spring` (N, on
@@ -106,6 +122,7 @@ pub fn hertz_mindlin(
     let tangential_velocity = kin.relative_velocity - normal_speed * n;
     let tangential_stiffness = 8.0 * law.effective_shear * contact_radius;
     rotate_into_tangent_plane(spring, &n);
+    let spring_old = *spring;
     *spring += tangential_velocity * (tangential_stiffness * dt);
     let tangential_mass = TANGENTIAL_MASS_FRACTION * kin.mass_effective;
     let tangential_damping =
@@ -114,19 +131,40 @@ pub fn hertz_mindlin(
     let mut tangential = *spring + tangential_velocity * tangential_damping;
     let limit = law.friction * normal_force;
     let magnitude = tangential.norm();
+    let mut friction_work = 0.0;
     if magnitude > limit {
         tangential *= if magnitude > 0.0 {
             limit / magnitude
         } else {
             0.0
         };
+        if tangential_stiffness > 0.0 {
+            let previous_stiffness =
+                8.0 * law.effective_shear * (kin.radius_effective * kin.previous_overlap).sqrt();
+            let stored_before = if previous_stiffness > 0.0 {
+                0.5 * spring_old.norm_squared() / previous_stiffness
+            } else {
+                0.0
+            };
+            let stored_after = 0.5 * tangential.norm_squared() / tangential_stiffness;
+            let work = 0.5 * (spring_old + tangential).dot(&tangential_velocity) * dt;
+            friction_work = work - (stored_after - stored_before);
+        }
         *spring = tangential;
     }
+    let spring_energy = if tangential_stiffness > 0.0 {
+        0.5 * spring.norm_squared() / tangential_stiffness
+    } else {
+        0.0
+    };
     ContactForce {
         force: tangential - normal_force * n,
         normal_force,
         tangential_force: tangential.norm(),
         normal_stiffness,
+        damping_force: (tangential - *spring) - (normal_force - elastic) * n,
+        elastic_energy: 0.4 * elastic * kin.overlap + spring_energy,
+        friction_work,
     }
 }
 

@@ -38,6 +38,12 @@ pub struct PairResult {
     /// Unit contact normal from the first body to the second (for a wall
     /// contact: from the particle into the wall, `-wall.normal`).
     pub normal: Vector3<f64>,
+    /// Viscous part of `force` (N, on the first body), see `ContactForce`.
+    pub damping_force: Vector3<f64>,
+    /// Elastic energy stored in the contact (J).
+    pub elastic_energy: f64,
+    /// Coulomb sliding work of this step (J).
+    pub friction_work: f64,
 }
 
 /// Per-pair contact state, parallel to the neighbour list.
