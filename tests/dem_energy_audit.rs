@@ -223,3 +223,67 @@ fn sliding_sphere_dissipates_its_lost_kinetic_energy_by_friction() {
     assert!(s.velocity_now(0).x < 0.9 * v0, "the sphere decelerates");
     assert!(relative <= 1e-6);
 }
+
+/// The audit is reduced in a fixed order: 1 and 2 threads give the same
+/// bits.
+#[test]
+fn audit_is_bit_identical_for_one_and_two_threads() {
+    let audit = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let m = soft(0.5, Damping::Ratio(0.3));
+            let dt = contact_duration(&m, 0.6) / 200.0;
+            let mut s = cloud(m, 0.3, 0.05, 9.81, dt);
+            run(&mut s, 3000);
+            s.energy.history_values().map(f64::to_bits)
+        })
+    };
+    assert_eq!(audit(1), audit(2));
+}
+
+/// A frictionless, undamped gas in a periodic cell compressed by a
+/// velocity gradient L = −30/s · I: the fluctuating kinetic plus elastic
+/// energy gain the work of the cell, `W = ∫ Σ f · (L l) dt`
+/// (`tests/dem_periodic_energy.rs` derives it), to the leapfrog's O(Δt²)
+/// error: ~1e-6 at 300 steps per contact (the walled cloud above shows the
+/// same scheme at 1e-7), bounded by 1e-4; a missing or mis-signed cell work
+/// (here 0.6 of the largest term) would miss by O(1).
+#[test]
+fn periodic_cell_work_balances_the_energy() {
+    use fexdem::dem::boundary::periodic::PeriodicCell;
+    use nalgebra::Matrix3;
+    let m = soft(0.0, Damping::Ratio(0.0));
+    let side = 7.2 * R;
+    let mut seeds = Vec::new();
+    for a in 0..3 {
+        for b in 0..3 {
+            for c in 0..3 {
+                let k = seeds.len() + 1;
+                let u = |q: usize| ((k * q) as f64 * 0.618_033_988_749_895).fract() - 0.5;
+                let x = (Vector3::new(a as f64, b as f64, c as f64) + Vector3::repeat(0.5))
+                    * (side / 3.0)
+                    + Vector3::new(u(5), u(13), u(17)) * 0.2 * R;
+                seeds.push(seed(x, R, Vector3::new(u(3), u(7), u(11)) * 0.8));
+            }
+        }
+    }
+    let dt = contact_duration(&m, 0.4) / 300.0;
+    let mut s = system(m, &seeds, vec![], dt);
+    s.set_periodic_cell(PeriodicCell::new_box(
+        Vector3::zeros(),
+        Vector3::repeat(side),
+    ))
+    .unwrap();
+    s.periodic.as_mut().unwrap().velocity_gradient = -30.0 * Matrix3::identity();
+    let error = run(&mut s, (4e-3 / dt).round() as usize);
+    let e = &s.energy;
+    eprintln!(
+        "periodic: error {error:.3e}, W_cell {:.3e}, K {:.3e} (K0 {:.3e}), U {:.3e}",
+        e.work_cell, e.kinetic, e.kinetic_initial, e.elastic
+    );
+    assert!(e.work_cell > 0.0, "compressing a gas takes work");
+    assert!(error <= 1e-4, "balance error {error:e}");
+}
