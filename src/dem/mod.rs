@@ -14,5 +14,6 @@ pub mod particles;
 pub mod scenario;
 pub mod shape;
 pub mod snapshot;
+pub mod stability;
 pub mod system;
 pub mod timestep;
