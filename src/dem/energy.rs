@@ -119,13 +119,17 @@ pub struct EnergyAudit {
     previous: Powers,
     /// Wall velocities of the previous update (the half step before n).
     wall_velocity: Vec<Vector3<f64>>,
+    /// Per-chunk contact sums, reused from step to step.
+    partial: Vec<ContactSums>,
 }
 
 impl EnergyAudit {
     /// Take the state of `system` at its force instant (after the kick) into
     /// the balance: accumulate the step since the previous update.
     pub fn update(&mut self, system: &DemSystem) {
-        let contacts = contact_sums(system, self);
+        let mut partial = std::mem::take(&mut self.partial);
+        let contacts = contact_sums(system, self, &mut partial);
+        self.partial = partial;
         let powers = self.powers(system, &contacts);
         self.kinetic = kinetic_energy(system);
         self.elastic = contacts.elastic;
@@ -272,22 +276,26 @@ fn point_velocity(system: &DemSystem, i: usize, arm: &Vector3<f64>) -> Vector3<f
 }
 
 /// Elastic energy, friction work, damping and cell power of all touching
-/// pairs and wall contacts.
-fn contact_sums(system: &DemSystem, audit: &EnergyAudit) -> ContactSums {
+/// pairs and wall contacts; `partial` holds the per-chunk sums (reused, so
+/// no allocation once it has grown).
+fn contact_sums(
+    system: &DemSystem,
+    audit: &EnergyAudit,
+    partial: &mut Vec<ContactSums>,
+) -> ContactSums {
     let results = &system.contacts.result;
     let n_chunks = results.len().div_ceil(CONTACT_CHUNK);
-    let partial: Vec<ContactSums> = (0..n_chunks)
-        .into_par_iter()
-        .map(|c| {
-            let end = ((c + 1) * CONTACT_CHUNK).min(results.len());
-            (c * CONTACT_CHUNK..end)
-                .map(|k| pair_sums(system, k))
-                .fold(ContactSums::default(), ContactSums::add)
-        })
-        .collect();
+    let chunk_sums = |c: usize| {
+        let end = ((c + 1) * CONTACT_CHUNK).min(results.len());
+        (c * CONTACT_CHUNK..end)
+            .map(|k| pair_sums(system, k))
+            .fold(ContactSums::default(), ContactSums::add)
+    };
+    partial.clear();
+    partial.par_extend((0..n_chunks).into_par_iter().map(chunk_sums));
     let pairs = partial
-        .into_iter()
-        .fold(ContactSums::default(), ContactSums::add);
+        .iter()
+        .fold(ContactSums::default(), |a, b| a.add(*b));
     let n_walls = system.walls.len();
     let walls = system
         .wall_results
