@@ -130,8 +130,8 @@ impl EnergyAudit {
         let mut partial = std::mem::take(&mut self.partial);
         let contacts = contact_sums(system, self, &mut partial);
         self.partial = partial;
-        let powers = self.powers(system, &contacts);
-        self.kinetic = kinetic_energy(system);
+        let (powers, kinetic) = self.powers(system, &contacts);
+        self.kinetic = kinetic;
         self.elastic = contacts.elastic;
         if self.started {
             let dt = system.dt;
@@ -198,11 +198,12 @@ impl EnergyAudit {
     }
 
     /// The powers of walls, loads, gravity, cell, damping and background
-    /// damping at the force instant (W).
-    fn powers(&self, system: &DemSystem, contacts: &ContactSums) -> Powers {
+    /// damping at the force instant (W), and the synchronous kinetic energy
+    /// (J), translation plus rotation, in the same pass over the particles.
+    fn powers(&self, system: &DemSystem, contacts: &ContactSums) -> (Powers, f64) {
         let p = &system.particles;
         let mut gravity = 0.0;
-        let mut background = 0.0;
+        let mut twice_kinetic = 0.0;
         for i in 0..p.len() {
             if p.fixed[i] {
                 continue;
@@ -210,7 +211,7 @@ impl EnergyAudit {
             let v = system.velocity_now(i);
             let w = system.angular_velocity_now(i);
             gravity += p.mass[i] * system.gravity.dot(&v);
-            background += p.mass[i] * v.norm_squared() + 2.0 * rotational_energy(system, i, &w);
+            twice_kinetic += p.mass[i] * v.norm_squared() + 2.0 * rotational_energy(system, i, &w);
         }
         let loads = system
             .loads
@@ -227,14 +228,15 @@ impl EnergyAudit {
                     .dot(&self.wall_velocity_now(system, w))
             })
             .sum();
-        Powers {
+        let powers = Powers {
             walls,
             loads,
             gravity,
             cell: contacts.cell_power,
             damping: contacts.damping_power,
-            background: system.background_damping * background,
-        }
+            background: system.background_damping * twice_kinetic,
+        };
+        (powers, 0.5 * twice_kinetic)
     }
 
     /// Synchronous velocity of wall w: the mean of the velocity it moved
@@ -256,17 +258,6 @@ fn rotational_energy(system: &DemSystem, i: usize, w: &Vector3<f64>) -> f64 {
     }
     let body = p.orientation[i].inverse_transform_vector(w);
     0.5 * body.component_mul(&p.inertia[i]).dot(&body)
-}
-
-/// Synchronous kinetic energy, translation plus rotation (J).
-fn kinetic_energy(system: &DemSystem) -> f64 {
-    let p = &system.particles;
-    (0..p.len())
-        .map(|i| {
-            0.5 * p.mass[i] * system.velocity_now(i).norm_squared()
-                + rotational_energy(system, i, &system.angular_velocity_now(i))
-        })
-        .sum()
 }
 
 /// Velocity of the material point of particle i at `arm` from its centroid
@@ -292,7 +283,11 @@ fn contact_sums(
             .fold(ContactSums::default(), ContactSums::add)
     };
     partial.clear();
-    partial.par_extend((0..n_chunks).into_par_iter().map(chunk_sums));
+    if n_chunks > 1 {
+        partial.par_extend((0..n_chunks).into_par_iter().map(chunk_sums));
+    } else {
+        partial.extend((0..n_chunks).map(chunk_sums));
+    }
     let pairs = partial
         .iter()
         .fold(ContactSums::default(), |a, b| a.add(*b));
