@@ -67,7 +67,7 @@ pub const ENERGY_COLUMNS: [&str; 10] = [
 ];
 
 /// Powers (W) at one force instant.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 struct Powers {
     walls: f64,
     loads: f64,
@@ -98,8 +98,9 @@ impl ContactSums {
 }
 
 /// The running energy balance of one DEM system (J). Start: the first
-/// [`EnergyAudit::update`] after `DemSystem::initialise`.
-#[derive(Clone, Debug, Default)]
+/// [`EnergyAudit::update`] after `DemSystem::initialise`. Serialised with
+/// the system (checkpoints), so a restart continues the balance.
+#[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct EnergyAudit {
     /// The audit has its initial state.
     pub started: bool,
@@ -120,6 +121,7 @@ pub struct EnergyAudit {
     /// Wall velocities of the previous update (the half step before n).
     wall_velocity: Vec<Vector3<f64>>,
     /// Per-chunk contact sums, reused from step to step.
+    #[serde(skip)]
     partial: Vec<ContactSums>,
 }
 
