@@ -587,6 +587,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         energy_budget: 0.0,
         poses: Vec::new(),
         periodic: None,
+        energy: Default::default(),
     };
     system.initialise();
     if let Scenario::StrainPath(path) = &scenario {
