@@ -136,7 +136,13 @@ pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
         let (i, w) = (slot / n_walls, slot % n_walls);
         let law = &system.wall_laws[w * n_materials + p.material[i]];
         let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
-        add(i, r.normal_stiffness, c, &(r.point - p.position[i]), &r.normal);
+        add(
+            i,
+            r.normal_stiffness,
+            c,
+            &(r.point - p.position[i]),
+            &r.normal,
+        );
     }
     sums
 }
