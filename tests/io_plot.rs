@@ -222,3 +222,33 @@ fn rve_history_plots_follow_the_triaxial_stress_path() {
         assert_eq!(png_size(&std::fs::read(path).expect("png")), PLOT_SIZE);
     }
 }
+
+#[test]
+fn volumetric_strain_follows_the_void_ratio_at_constant_solid_volume() {
+    use fexdem::io::csv::read_table;
+    use fexdem::io::rve_plots::{plot_rve_history, volumetric_strain};
+    // V = V_s (1 + e): from e0 = 0.7 to e = 0.7 − 0.01 k the volume change
+    // is ΔV/V0 = −0.01 k / 1.7 exactly.
+    let dir = scratch_dir("volumetric");
+    let history = dir.join("history.csv");
+    let mut text = String::from("step,time,void_ratio\n");
+    for k in 0..10 {
+        text += &format!("{k},{},{}\n", k as f64 * 1e-3, 0.7 - 0.01 * k as f64);
+    }
+    std::fs::write(&history, text).expect("write history");
+    let table = read_table(&history).expect("table");
+    let strain = volumetric_strain(&table).expect("void_ratio column");
+    assert_eq!(strain.len(), 10);
+    for (k, &(t, ev)) in strain.iter().enumerate() {
+        assert!((t - k as f64 * 1e-3).abs() < 1e-15);
+        let expected = -0.01 * k as f64 / 1.7;
+        assert!(
+            (ev - expected).abs() < 1e-14,
+            "ε_v at {k}: {ev} vs {expected}"
+        );
+    }
+    let written = plot_rve_history(&history, &dir.join("plots")).expect("plots");
+    let png = dir.join("plots").join("volumetric_strain.png");
+    assert!(written.contains(&png), "{written:?}");
+    assert_eq!(png_size(&std::fs::read(&png).expect("png")), PLOT_SIZE);
+}

@@ -170,7 +170,7 @@ pub fn stress_strain_row(step: usize, model: &Model) -> String {
 }
 
 /// `plots/load_displacement.png` (force F_z of every boundary group against
-/// its mean u_z) and `plots/stress_strain.png` (q and −p of the volume
+/// its mean u_z), `plots/convergence.png` (see [`plot_convergence`]) and `plots/stress_strain.png` (q and −p of the volume
 /// averaged stress against the axial strain −⟨ε_zz⟩), from the CSV files.
 pub fn write_plots(dir: &Path) -> crate::error::Result<()> {
     let plots = dir.join("plots");
@@ -201,6 +201,7 @@ pub fn write_plots(dir: &Path) -> crate::error::Result<()> {
         &series,
         false,
     )?;
+    plot_convergence(dir, &plots)?;
     let ss = crate::io::csv::read_table(&dir.join("stress_strain.csv"))?;
     if let (Some(ezz), Some(p), Some(q)) = (ss.column("eps_zz"), ss.column("p"), ss.column("q")) {
         let axial: Vec<f64> = ezz.iter().map(|e| -e).collect();
@@ -215,5 +216,57 @@ pub fn write_plots(dir: &Path) -> crate::error::Result<()> {
             false,
         )?;
     }
+    Ok(())
+}
+
+/// `plots/convergence.png`: the relative residual of every Newton iteration
+/// of the run (log scale) against the running iteration count, one curve
+/// per load step, from `convergence.csv` (columns `step`, `iteration`,
+/// `residual_ratio`; rows whose ratio is not a positive number — a failed
+/// material point — are left out).
+fn plot_convergence(dir: &Path, plots: &Path) -> crate::error::Result<()> {
+    let path = dir.join("convergence.csv");
+    let text = crate::io::read_to_string_capped(&path, crate::io::csv::MAX_TABLE_BYTES)?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    let column = |name: &str| header.iter().position(|c| *c == name);
+    let (Some(step_col), Some(ratio_col)) = (column("step"), column("residual_ratio")) else {
+        return Ok(());
+    };
+    let mut curves: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+    for (count, line) in lines.enumerate() {
+        let fields: Vec<&str> = line.split(',').collect();
+        let (Some(step), Some(ratio)) = (fields.get(step_col), fields.get(ratio_col)) else {
+            continue;
+        };
+        let Ok(ratio) = ratio.parse::<f64>() else {
+            continue;
+        };
+        if !(ratio > 0.0 && ratio.is_finite()) {
+            continue;
+        }
+        let name = format!("step {step}");
+        if curves.last().is_none_or(|(n, _)| *n != name) {
+            curves.push((name, Vec::new()));
+        }
+        if let Some((_, points)) = curves.last_mut() {
+            points.push(((count + 1) as f64, ratio));
+        }
+    }
+    if curves.is_empty() {
+        return Ok(());
+    }
+    let series: Vec<(&str, &[(f64, f64)])> = curves
+        .iter()
+        .map(|(n, p)| (n.as_str(), p.as_slice()))
+        .collect();
+    crate::io::plot::line_plot(
+        &plots.join("convergence.png"),
+        "Newton convergence (every iteration of the run)",
+        "iteration (running count)",
+        "relative residual",
+        &series,
+        true,
+    )?;
     Ok(())
 }

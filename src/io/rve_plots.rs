@@ -6,6 +6,9 @@
 //! * `mean_stress.png` — p over time,
 //! * `rai.png` — the relative asymmetry index over time (log scale; null /
 //!   zero values are skipped),
+//! * `volumetric_strain.png` — ε_v = ΔV/V₀ over time, from the void ratio:
+//!   the solid volume is constant, so V/V₀ = (1 + e)/(1 + e₀) and
+//!   ε_v = (e − e₀)/(1 + e₀) (compression negative),
 //!
 //! with p = tr σ / 3 (Pa, tension positive) and q = √(3/2 s:s) of the
 //! symmetric part, exactly as in `stress.json` ([`crate::stress::diagnostics`]).
@@ -112,5 +115,32 @@ pub fn plot_rve_history(history_csv: &Path, plots_dir: &Path) -> Result<Vec<Path
     let rai = curves(|h| &h.rai);
     let title = "Relative asymmetry index (eq. 24)";
     plot("rai.png", title, "time (s)", "RAI", &rai, true)?;
+    if let Some(strain) = volumetric_strain(&table) {
+        let curve = [("void ratio", strain.as_slice())];
+        plot(
+            "volumetric_strain.png",
+            "Volumetric strain",
+            "time (s)",
+            "ε_v = (e − e₀)/(1 + e₀)",
+            &curve,
+            false,
+        )?;
+    }
     Ok(written)
+}
+
+/// (time, ε_v) from the `void_ratio` column: ε_v = (e − e₀)/(1 + e₀) with
+/// e₀ the first finite void ratio (the solid volume is constant). `None`
+/// without the columns or a finite first value.
+pub fn volumetric_strain(table: &Table) -> Option<Vec<(f64, f64)>> {
+    let time = table.column("time")?;
+    let void_ratio = table.column("void_ratio")?;
+    let e0 = *void_ratio.iter().find(|e| e.is_finite())?;
+    Some(
+        time.into_iter()
+            .zip(void_ratio)
+            .filter(|(_, e)| e.is_finite())
+            .map(|(t, e)| (t, (e - e0) / (1.0 + e0)))
+            .collect(),
+    )
 }
