@@ -234,6 +234,8 @@ pub fn bed_system(bed: &[PackingEntry]) -> Result<DemSystem> {
     let walls = bed_walls(&particles);
     let mut system = DemSystem::new(particles, vec![material], walls, BENCH_DT);
     system.gravity = Vector3::new(0.0, 0.0, -9.81);
+    // the peers compute no energy audit either
+    system.energy.disabled = true;
     Ok(system)
 }
 

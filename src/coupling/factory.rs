@@ -56,8 +56,9 @@ impl MaterialLibrary {
                     fd_perturbation,
                     ..
                 } => {
-                    let (built, _stages) =
+                    let (mut built, _stages) =
                         Rve::from_config_file(rve).map_err(|e| rve_error(rve, e))?;
+                    built.disable_energy_audit();
                     Some(BaseRve {
                         elastic_tangent: built.contact_tangent(true),
                         rve: built,

@@ -102,6 +102,11 @@ impl ContactSums {
 /// the system (checkpoints), so a restart continues the balance.
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct EnergyAudit {
+    /// Switched off (its columns are then NaN): the per-step sums cost
+    /// about a third of a step, so `fexdem bench` and the RVEs at Gauss
+    /// points, whose balance nobody reads, skip them.
+    #[serde(default)]
+    pub disabled: bool,
     /// The audit has its initial state.
     pub started: bool,
     pub kinetic_initial: f64,
@@ -129,6 +134,9 @@ impl EnergyAudit {
     /// Take the state of `system` at its force instant (after the kick) into
     /// the balance: accumulate the step since the previous update.
     pub fn update(&mut self, system: &DemSystem) {
+        if self.disabled {
+            return;
+        }
         let mut partial = std::mem::take(&mut self.partial);
         let contacts = contact_sums(system, self, &mut partial);
         self.partial = partial;
@@ -185,6 +193,9 @@ impl EnergyAudit {
 
     /// The values of [`ENERGY_COLUMNS`], in order.
     pub fn history_values(&self) -> [f64; 10] {
+        if self.disabled {
+            return [f64::NAN; 10];
+        }
         [
             self.kinetic,
             self.elastic,

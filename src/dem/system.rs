@@ -113,7 +113,9 @@ impl DemSystem {
         self.neighbours.pair_i.clear();
         self.neighbours.pair_j.clear();
         self.energy_budget = self.kinetic_energy();
+        let disabled = self.energy.disabled;
         self.energy = EnergyAudit::default();
+        self.energy.disabled = disabled;
         self.poses.clear();
         if self.particles.has_ellipsoids() {
             self.initialise_poses();

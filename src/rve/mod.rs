@@ -205,6 +205,12 @@ impl Rve {
         &self.system
     }
 
+    /// Switch the DEM energy audit off (`dem::energy`): an RVE at a Gauss
+    /// point, whose energy balance nobody reads, steps about a third faster.
+    pub fn disable_energy_audit(&mut self) {
+        self.system.energy.disabled = true;
+    }
+
     pub fn cell(&self) -> &Cell {
         &self.cell
     }
