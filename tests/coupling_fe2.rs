@@ -263,7 +263,7 @@ fn threads_and_restart_give_bit_identical_results() {
     ]);
     assert_same_results(&one, &two, "--threads 1 vs 2");
     // the column did deform and the Gauss points carried RVE diagnostics
-    let vtu = String::from_utf8(read(&one.join("mesh_0002.vtu"))).expect("utf8");
+    let vtu = String::from_utf8_lossy(&read(&one.join("mesh_0002.vtu"))).into_owned();
     for name in [
         "\"void_ratio\"",
         "\"coordination\"",
