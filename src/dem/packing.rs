@@ -55,6 +55,22 @@ fn check_request(spec: &GenerateSpec, extent: &Vector3<f64>) -> Result<()> {
     Ok(())
 }
 
+/// `count` radii uniform in [radius_min, radius_max], largest first (the
+/// first draws of `rng`: the positions follow them).
+fn draw_radii(spec: &GenerateSpec, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut radii: Vec<f64> = (0..spec.count)
+        .map(|_| {
+            if spec.radius_max > spec.radius_min {
+                rng.random_range(spec.radius_min..=spec.radius_max)
+            } else {
+                spec.radius_min
+            }
+        })
+        .collect();
+    radii.sort_by(|a, b| b.total_cmp(a));
+    radii
+}
+
 /// Edge of the search grid: one diameter 2 r_max, coarser only when a
 /// sparse request in a large box would need more than
 /// max(8 n, 2²⁰) cells (the grid then stays O(n) in memory).
@@ -77,16 +93,7 @@ fn grid_cell(extent: &Vector3<f64>, r_max: f64, count: usize) -> f64 {
 pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
     check_request(spec, &(spec.upper - spec.lower))?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let mut radii: Vec<f64> = (0..spec.count)
-        .map(|_| {
-            if spec.radius_max > spec.radius_min {
-                rng.random_range(spec.radius_min..=spec.radius_max)
-            } else {
-                spec.radius_min
-            }
-        })
-        .collect();
-    radii.sort_by(|a, b| b.total_cmp(a));
+    let radii = draw_radii(spec, &mut rng);
     let extent = spec.upper - spec.lower;
     let cell = grid_cell(&extent, spec.radius_max, spec.count);
     let dims = [0, 1, 2].map(|k| ((extent[k] / cell).ceil() as usize).max(1));
@@ -160,16 +167,7 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
 pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
     check_request(spec, &(spec.upper - spec.lower))?;
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let mut radii: Vec<f64> = (0..spec.count)
-        .map(|_| {
-            if spec.radius_max > spec.radius_min {
-                rng.random_range(spec.radius_min..=spec.radius_max)
-            } else {
-                spec.radius_min
-            }
-        })
-        .collect();
-    radii.sort_by(|a, b| b.total_cmp(a));
+    let radii = draw_radii(spec, &mut rng);
     let extent = spec.upper - spec.lower;
     let r_max = radii.first().copied().unwrap_or(spec.radius_max);
     if let Some(k) = (0..3).find(|&k| extent[k].is_nan() || extent[k] < 4.0 * r_max) {

@@ -43,7 +43,11 @@ impl RunVtk {
     }
 }
 
-fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
+/// The particles of `system` at its force instant as one `.vtp` (radius,
+/// semi-axes, orientation tensor, synchronous velocities, force,
+/// coordination, id); used by `fexdem rve` and the Gauss-point snapshots
+/// of `fexdem couple`.
+pub fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
     let p = &system.particles;
     let n = p.len();
     let rotation: Vec<Matrix3<f64>> = p
