@@ -76,7 +76,11 @@ pub fn state_json(data: &[u8]) -> Outcome {
         .map_err(FexdemError::BadInput)
         .and_then(|t| crate::io::run_output::SavedState::parse(t, FUZZ_FILE));
     match parsed {
-        Ok(state) => outcome(crate::stress::report::evaluate_checked(&state.stress_input)),
+        // as `fexdem stress` reports it: the file, then what is wrong
+        Ok(state) => outcome(
+            crate::stress::report::evaluate_checked(&state.stress_input)
+                .map_err(|e| format!("{FUZZ_FILE}: {e}")),
+        ),
         Err(e) => Outcome::Refused(e.to_string()),
     }
 }

@@ -219,6 +219,10 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
                     lower,
                     upper,
                     seed,
+                })
+                .map_err(|e| match e {
+                    FexdemError::BadInput(m) => bad(file, m),
+                    other => other,
                 })?;
                 let orientations = match aspect {
                     Some(_) => random_orientations(spheres.len(), seed),

@@ -44,7 +44,19 @@ fn check_request(spec: &GenerateSpec, extent: &Vector3<f64>) -> Result<()> {
             spec.count
         )));
     }
-    let volume = extent.x.max(0.0) * extent.y.max(0.0) * extent.z.max(0.0);
+    if let Some(k) = (0..3).find(|&k| !(extent[k].is_finite() && extent[k] > 0.0)) {
+        return Err(FexdemError::BadInput(format!(
+            "[particles] generate: the box extent along axis {k} is {:e} m, expected a finite positive length",
+            extent[k]
+        )));
+    }
+    if !(spec.radius_min.is_finite() && spec.radius_max.is_finite() && spec.radius_min > 0.0) {
+        return Err(FexdemError::BadInput(format!(
+            "[particles] generate: radii {:e} … {:e} m, expected finite positive radii",
+            spec.radius_min, spec.radius_max
+        )));
+    }
+    let volume = extent.x * extent.y * extent.z;
     let solid = spec.count as f64 * super::shape::sphere_volume(spec.radius_min);
     if solid > DENSEST_SPHERE_FRACTION * volume {
         return Err(FexdemError::BadInput(format!(
@@ -71,19 +83,22 @@ fn draw_radii(spec: &GenerateSpec, rng: &mut ChaCha8Rng) -> Vec<f64> {
     radii
 }
 
-/// Edge of the search grid: one diameter 2 r_max, coarser only when a
-/// sparse request in a large box would need more than
-/// max(8 n, 2²⁰) cells (the grid then stays O(n) in memory).
+/// Edge of the search grid: one diameter 2 r_max, doubled while a sparse
+/// request in a large (or long and thin) box would need more than
+/// max(8 n, 2²⁰) cells, so the grid stays O(n) in memory. The extents are
+/// finite and positive ([`check_request`]).
 fn grid_cell(extent: &Vector3<f64>, r_max: f64, count: usize) -> f64 {
     let max_cells = (8 * count).max(1 << 20) as f64;
-    let cells = (0..3)
-        .map(|k| (extent[k] / (2.0 * r_max)).max(1.0))
-        .product::<f64>();
-    if cells <= max_cells {
-        2.0 * r_max
-    } else {
-        2.0 * r_max * (cells / max_cells).cbrt()
+    let cells = |cell: f64| -> f64 {
+        (0..3)
+            .map(|k| (extent[k] / cell).ceil().max(1.0))
+            .product::<f64>()
+    };
+    let mut cell = 2.0 * r_max;
+    while cells(cell) > max_cells {
+        cell *= 2.0;
     }
+    cell
 }
 
 /// Centres and radii of `count` non-overlapping spheres, radii uniform in
