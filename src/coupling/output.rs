@@ -64,58 +64,23 @@ impl Table {
     }
 }
 
-/// Header of `convergence.csv`.
-pub const CONVERGENCE_HEADER: &str = "step,attempt,time,dt,iteration,residual,residual_ratio,increment,linear_solver,status,cuts,rve_time_s";
+/// Header of `convergence.csv`: the plain solver's columns
+/// ([`crate::fem::output::CONVERGENCE_COLUMNS`]), then `cuts` and
+/// `rve_time_s`.
+pub fn convergence_header() -> String {
+    format!(
+        "{},cuts,rve_time_s",
+        crate::fem::output::CONVERGENCE_COLUMNS
+    )
+}
 
 /// One row of `convergence.csv`; `cuts` counts the abandoned attempts of
 /// the step so far, `rve_seconds` the material-point CPU time.
 pub fn convergence_row(r: &IterationRecord, cuts: usize, rve_seconds: f64) -> String {
     format!(
-        "{},{},{:.12e},{:.6e},{},{:.6e},{:.6e},{:.6e},{},{},{cuts},{rve_seconds:.6}",
-        r.step,
-        r.attempt,
-        r.time,
-        r.dt,
-        r.iteration,
-        r.residual,
-        r.residual_ratio,
-        r.increment,
-        r.linear_solver,
-        r.status.replace(',', ";"),
+        "{},{cuts},{rve_seconds:.6}",
+        crate::fem::output::convergence_row(r)
     )
-}
-
-/// Header of `load_displacement.csv` (the plain FEM solver's layout).
-pub fn load_displacement_header(model: &Model) -> String {
-    let mut header = String::from("step,time");
-    for g in &model.loads.tracked {
-        for c in ["ux", "uy", "uz", "fx", "fy", "fz"] {
-            let _ = write!(header, ",{}_{c}", g.name);
-        }
-    }
-    header
-}
-
-/// One row of `load_displacement.csv` for the committed state.
-pub fn load_displacement_row(step: usize, model: &Model) -> String {
-    let mut line = format!("{step},{:.12e}", model.time);
-    for g in &model.loads.tracked {
-        let (mut u, mut f) = ([0.0; 3], [0.0; 3]);
-        for &n in &g.nodes {
-            for d in 0..3 {
-                u[d] += model.u[3 * n + d];
-                f[d] += model.f_int[3 * n + d];
-            }
-        }
-        let m = g.nodes.len().max(1) as f64;
-        for v in u {
-            let _ = write!(line, ",{:.12e}", v / m);
-        }
-        for v in f {
-            let _ = write!(line, ",{v:.12e}");
-        }
-    }
-    line
 }
 
 /// Header of `stress_strain.csv`.

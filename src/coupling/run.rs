@@ -27,10 +27,10 @@ use crate::io::progress::Progress;
 use super::checkpoint::{self, Checkpoint};
 use super::factory::MaterialLibrary;
 use super::output::{
-    convergence_row, load_displacement_header, load_displacement_row, stress_strain_row, Table,
-    CONVERGENCE_HEADER, STRESS_STRAIN_HEADER,
+    convergence_header, convergence_row, stress_strain_row, Table, STRESS_STRAIN_HEADER,
 };
 use super::snapshot::{collection_name, snapshot_name, write_rve_particles};
+use crate::fem::output::{load_displacement_header, load_displacement_row};
 
 /// Options of a coupled run that are not part of the physics.
 #[derive(Clone, Debug, Default)]
@@ -126,7 +126,7 @@ pub fn run_coupled(
     }
     let conv = RefCell::new(Table::create(
         &out_dir.join("convergence.csv"),
-        CONVERGENCE_HEADER,
+        &convergence_header(),
         conv_rows,
     )?);
     let mut ld = Table::create(

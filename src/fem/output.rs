@@ -80,6 +80,62 @@ fn create(path: &Path) -> Result<BufWriter<File>, FemError> {
         .map_err(|e| FemError::io(path, e))
 }
 
+/// The columns of `convergence.csv` (the coupled driver appends its own).
+pub const CONVERGENCE_COLUMNS: &str =
+    "step,attempt,time,dt,iteration,residual,residual_ratio,increment,linear_solver,status";
+
+/// One row of `convergence.csv` in the order of [`CONVERGENCE_COLUMNS`]
+/// (commas in the status become semicolons).
+pub fn convergence_row(r: &IterationRecord) -> String {
+    format!(
+        "{},{},{:.12e},{:.6e},{},{:.6e},{:.6e},{:.6e},{},{}",
+        r.step,
+        r.attempt,
+        r.time,
+        r.dt,
+        r.iteration,
+        r.residual,
+        r.residual_ratio,
+        r.increment,
+        r.linear_solver,
+        r.status.replace(',', ";"),
+    )
+}
+
+/// Header of `load_displacement.csv`: `step,time`, then per tracked
+/// boundary group its mean displacement and reaction force components.
+pub fn load_displacement_header(model: &Model) -> String {
+    let mut header = String::from("step,time");
+    for g in &model.loads.tracked {
+        for c in ["ux", "uy", "uz", "fx", "fy", "fz"] {
+            let _ = write!(header, ",{}_{c}", g.name);
+        }
+    }
+    header
+}
+
+/// One row of `load_displacement.csv` for the committed state.
+pub fn load_displacement_row(step: usize, model: &Model) -> String {
+    let mut line = format!("{step},{:.12e}", model.time);
+    for g in &model.loads.tracked {
+        let (mut u, mut f) = ([0.0; 3], [0.0; 3]);
+        for &n in &g.nodes {
+            for d in 0..3 {
+                u[d] += model.u[3 * n + d];
+                f[d] += model.f_int[3 * n + d];
+            }
+        }
+        let m = g.nodes.len().max(1) as f64;
+        for v in u {
+            let _ = write!(line, ",{:.12e}", v / m);
+        }
+        for v in f {
+            let _ = write!(line, ",{v:.12e}");
+        }
+    }
+    line
+}
+
 /// Writer of `convergence.csv` (one row per Newton iteration).
 pub struct ConvergenceLog {
     path: PathBuf,
@@ -90,11 +146,7 @@ pub struct ConvergenceLog {
 impl ConvergenceLog {
     pub fn create(path: &Path) -> Result<Self, FemError> {
         let mut out = create(path)?;
-        writeln!(
-            out,
-            "step,attempt,time,dt,iteration,residual,residual_ratio,increment,linear_solver,status"
-        )
-        .map_err(|e| FemError::io(path, e))?;
+        writeln!(out, "{CONVERGENCE_COLUMNS}").map_err(|e| FemError::io(path, e))?;
         Ok(ConvergenceLog {
             path: path.to_path_buf(),
             out,
@@ -106,21 +158,7 @@ impl ConvergenceLog {
         if self.error.is_some() {
             return;
         }
-        let status = r.status.replace(',', ";");
-        if let Err(e) = writeln!(
-            self.out,
-            "{},{},{:.12e},{:.6e},{},{:.6e},{:.6e},{:.6e},{},{}",
-            r.step,
-            r.attempt,
-            r.time,
-            r.dt,
-            r.iteration,
-            r.residual,
-            r.residual_ratio,
-            r.increment,
-            r.linear_solver,
-            status
-        ) {
+        if let Err(e) = writeln!(self.out, "{}", convergence_row(r)) {
             self.error = Some(e);
         }
     }
@@ -143,13 +181,7 @@ pub struct LoadDisplacementLog {
 impl LoadDisplacementLog {
     pub fn create(path: &Path, model: &Model) -> Result<Self, FemError> {
         let mut out = create(path)?;
-        let mut header = String::from("step,time");
-        for g in &model.loads.tracked {
-            for c in ["ux", "uy", "uz", "fx", "fy", "fz"] {
-                let _ = write!(header, ",{}_{c}", g.name);
-            }
-        }
-        writeln!(out, "{header}").map_err(|e| FemError::io(path, e))?;
+        writeln!(out, "{}", load_displacement_header(model)).map_err(|e| FemError::io(path, e))?;
         Ok(LoadDisplacementLog {
             path: path.to_path_buf(),
             out,
@@ -157,23 +189,7 @@ impl LoadDisplacementLog {
     }
 
     pub fn record(&mut self, step: usize, model: &Model) -> Result<(), FemError> {
-        let mut line = format!("{step},{:.12e}", model.time);
-        for g in &model.loads.tracked {
-            let (mut u, mut f) = ([0.0; 3], [0.0; 3]);
-            for &n in &g.nodes {
-                for d in 0..3 {
-                    u[d] += model.u[3 * n + d];
-                    f[d] += model.f_int[3 * n + d];
-                }
-            }
-            let m = g.nodes.len().max(1) as f64;
-            for v in u {
-                let _ = write!(line, ",{:.12e}", v / m);
-            }
-            for v in f {
-                let _ = write!(line, ",{v:.12e}");
-            }
-        }
+        let line = load_displacement_row(step, model);
         writeln!(self.out, "{line}").map_err(|e| FemError::io(&self.path, e))?;
         self.out.flush().map_err(|e| FemError::io(&self.path, e))
     }
