@@ -83,6 +83,28 @@ fn draw_radii(spec: &GenerateSpec, rng: &mut ChaCha8Rng) -> Vec<f64> {
     radii
 }
 
+/// The error when a sphere found no free place after
+/// [`ATTEMPTS_PER_PARTICLE`] draws: how many were placed in `space` and the
+/// solid fraction they reached.
+fn placement_failure(
+    placed: &[(Vector3<f64>, f64)],
+    spec: &GenerateSpec,
+    space: &str,
+    what_to_enlarge: &str,
+) -> FexdemError {
+    let extent = spec.upper - spec.lower;
+    let solid: f64 = placed
+        .iter()
+        .map(|(_, r)| super::shape::sphere_volume(*r))
+        .sum();
+    FexdemError::BadInput(format!(
+        "[particles] generate: could place only {} of {} spheres in {space} (solid fraction {:.3} reached); enlarge {what_to_enlarge} or reduce `n`",
+        placed.len(),
+        spec.count,
+        solid / (extent.x * extent.y * extent.z)
+    ))
+}
+
 /// Edge of the search grid: one diameter 2 r_max, doubled while a sparse
 /// request in a large (or long and thin) box would need more than
 /// max(8 n, 2²⁰) cells, so the grid stays O(n) in memory. The extents are
@@ -117,7 +139,7 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
     };
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let mut placed: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(spec.count);
-    for (n, &r) in radii.iter().enumerate() {
+    for &r in &radii {
         let mut done = false;
         for _ in 0..ATTEMPTS_PER_PARTICLE {
             let mut x = Vector3::zeros();
@@ -158,15 +180,7 @@ pub fn random_spheres(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>, f64)>> {
             }
         }
         if !done {
-            let solid: f64 = placed
-                .iter()
-                .map(|(_, r)| super::shape::sphere_volume(*r))
-                .sum();
-            return Err(FexdemError::BadInput(format!(
-                "[particles] generate: could place only {n} of {} spheres in the box (solid fraction {:.3} reached); enlarge `box` or reduce `n`",
-                spec.count,
-                solid / (extent.x * extent.y * extent.z)
-            )));
+            return Err(placement_failure(&placed, spec, "the box", "`box`"));
         }
     }
     Ok(sort_along_cells(placed, spec.lower, cell))
@@ -212,7 +226,7 @@ pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>,
     };
     let mut grid: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let mut placed: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(spec.count);
-    for (n, &r) in radii.iter().enumerate() {
+    for &r in &radii {
         let mut done = false;
         for _ in 0..ATTEMPTS_PER_PARTICLE {
             let x = Vector3::from_fn(|k, _| spec.lower[k] + rng.random_range(0.0..extent[k]));
@@ -247,15 +261,12 @@ pub fn random_spheres_periodic(spec: &GenerateSpec) -> Result<Vec<(Vector3<f64>,
             }
         }
         if !done {
-            let solid: f64 = placed
-                .iter()
-                .map(|(_, r)| super::shape::sphere_volume(*r))
-                .sum();
-            return Err(FexdemError::BadInput(format!(
-                "[particles] generate: could place only {n} of {} spheres in the periodic cell (solid fraction {:.3} reached); enlarge the cell or reduce `n`",
-                spec.count,
-                solid / (extent.x * extent.y * extent.z)
-            )));
+            return Err(placement_failure(
+                &placed,
+                spec,
+                "the periodic cell",
+                "the cell",
+            ));
         }
     }
     Ok(sort_along_cells(placed, spec.lower, cell))
