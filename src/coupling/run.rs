@@ -189,8 +189,6 @@ pub fn run_coupled(
                 checkpoint::write(
                     &out_dir.join("checkpoint"),
                     &Checkpoint {
-                        format: checkpoint::FORMAT.to_owned(),
-                        version: checkpoint::VERSION,
                         step: rec.step,
                         problem: problem_text.clone(),
                         model: m.checkpoint(),
