@@ -84,3 +84,119 @@ pub fn state_json(data: &[u8]) -> Outcome {
         Err(e) => Outcome::Refused(e.to_string()),
     }
 }
+
+/// A binary RVE checkpoint ([`crate::rve::checkpoint`]), as read at a
+/// restart, then the stress report of the RVE it holds (what a restored
+/// Gauss point computes first). The fuzzer's bytes are tried twice: as
+/// they are (the header, length and CRC checks), and as a payload
+/// re-framed with a valid header, so that mutations reach the state
+/// decoder behind the checksum too.
+pub fn rve_checkpoint(data: &[u8]) -> Outcome {
+    let payload = data
+        .get(rve_checkpoint_header_len()..)
+        .filter(|_| data.starts_with(crate::rve::checkpoint::MAGIC))
+        .unwrap_or(data);
+    let _ = decode_rve(&frame_rve_payload(payload));
+    decode_rve(data)
+}
+
+fn rve_checkpoint_header_len() -> usize {
+    8 + 4 + 8 + 4
+}
+
+/// The header of [`crate::rve::checkpoint`] (magic, version, length,
+/// CRC-32) in front of `payload`.
+fn frame_rve_payload(payload: &[u8]) -> Vec<u8> {
+    use crate::rve::checkpoint::{MAGIC, VERSION};
+    let mut out = Vec::with_capacity(rve_checkpoint_header_len() + payload.len());
+    out.extend_from_slice(MAGIC);
+    out.extend_from_slice(&VERSION.to_le_bytes());
+    out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+    out.extend_from_slice(&crc32fast::hash(payload).to_le_bytes());
+    out.extend_from_slice(payload);
+    out
+}
+
+fn decode_rve(data: &[u8]) -> Outcome {
+    match crate::rve::Rve::from_checkpoint(data) {
+        Ok(rve) => {
+            let _ = rve.report();
+            Outcome::Accepted
+        }
+        Err(e) => Outcome::Refused(format!("{FUZZ_FILE}: {e}")),
+    }
+}
+
+/// The `checkpoint.json` of `fexdem couple` ([`crate::coupling::checkpoint`])
+/// restored into a one-hex8 model (8 Gauss points, 24 dofs: the mesh of
+/// the shipped seeds): the length and checksum checks, the payload's
+/// fields, and every material point's state (a `dem_rve` state becomes a
+/// DEM RVE point, the others a linear-elastic point). Like
+/// [`rve_checkpoint`], the bytes are also tried re-framed with a valid
+/// header so that mutations reach the payload decoder.
+pub fn couple_checkpoint(data: &[u8]) -> Outcome {
+    let _ = restore_couple(&crate::coupling::checkpoint::frame(couple_payload(data)));
+    restore_couple(data)
+}
+
+/// The payload part of a framed checkpoint (or all of `data`).
+fn couple_payload(data: &[u8]) -> &[u8] {
+    let key = b"\"payload\":";
+    let head = &data[..data.len().min(512)];
+    match head.windows(key.len()).position(|w| w == key) {
+        Some(at) => {
+            let rest = &data[at + key.len()..];
+            let end = rest.iter().rposition(|&b| b == b'}').unwrap_or(rest.len());
+            &rest[..end]
+        }
+        None => data,
+    }
+}
+
+fn restore_couple(data: &[u8]) -> Outcome {
+    use crate::fem::{element::ElementKind, generate::box_mesh, solver::Model};
+    let ck = match crate::coupling::checkpoint::decode(data, FUZZ_FILE) {
+        Ok(ck) => ck,
+        Err(e) => return Outcome::Refused(e.to_string()),
+    };
+    let states = ck.model["materials"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    let mesh = box_mesh(ElementKind::Hex8, [0.0; 3], [1.0; 3], [1, 1, 1]);
+    let model = Model::new(
+        mesh,
+        Default::default(),
+        crate::fem::quadrature::Integration::Full,
+        |_, g| Ok(material_for(states.get(g))),
+    );
+    let restored = model.and_then(|mut m| m.restore(&ck.model));
+    outcome(restored.map_err(|e| format!("{FUZZ_FILE}: {e}")))
+}
+
+/// A DEM RVE point for a decodable `dem_rve` state (restored from it
+/// later by `Model::restore`), a linear-elastic point otherwise.
+fn material_for(state: Option<&serde_json::Value>) -> Box<dyn crate::fem::MaterialPoint> {
+    use crate::coupling::rve_point::{DemRvePoint, RvePointSettings};
+    let rve = state
+        .and_then(|s| s["rve"].as_str())
+        .and_then(crate::coupling::base64::decode)
+        .and_then(|bytes| crate::rve::Rve::from_checkpoint(&bytes).ok());
+    match rve {
+        Some(rve) => Box::new(DemRvePoint::new(
+            rve,
+            [[0.0; 6]; 6],
+            std::sync::Arc::new(RvePointSettings {
+                tangent: crate::fem::problem::TangentSpec::Elastic,
+                min_steps: 1,
+                max_strain_per_step: 1e-5,
+                relax_ratio: 1e-2,
+                relax_max_steps: 0,
+                fd_perturbation: 1e-5,
+            }),
+            Default::default(),
+            None,
+        )),
+        None => Box::new(crate::fem::LinearElastic::new(1e8, 0.3)),
+    }
+}

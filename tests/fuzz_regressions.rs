@@ -15,12 +15,14 @@ use std::path::{Path, PathBuf};
 
 type Parser = fn(&[u8]) -> Outcome;
 
-const TARGETS: [(&str, Parser); 5] = [
+const TARGETS: [(&str, Parser); 7] = [
     ("msh", fuzzing::msh),
     ("packing_csv", fuzzing::packing_csv),
     ("problem_toml", fuzzing::problem_toml),
     ("rve_toml", fuzzing::rve_toml),
     ("state_json", fuzzing::state_json),
+    ("rve_checkpoint", fuzzing::rve_checkpoint),
+    ("couple_checkpoint", fuzzing::couple_checkpoint),
 ];
 
 fn files(dir: &Path) -> Vec<PathBuf> {
