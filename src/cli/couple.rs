@@ -11,7 +11,6 @@
 use crate::coupling::{run_coupled, CoupleOptions};
 use crate::error::{FexdemError, Result};
 use crate::fem::FemError;
-use crate::io::atomic::prepare_output_dir;
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -67,7 +66,7 @@ fn fem_error(error: FemError) -> FexdemError {
 }
 
 pub fn run(args: &CoupleArgs) -> Result<()> {
-    let out = prepare_output_dir(&args.out)?;
+    let out = crate::io::output_dir::start(&args.out)?;
     let problem = match &args.problem {
         Some(file) => file.clone(),
         None => write_default_problem(&out.path().join(DEFAULT_INPUT_DIR))?,

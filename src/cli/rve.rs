@@ -5,7 +5,6 @@ use crate::dem::scenario::Scenario;
 use crate::dem::snapshot::StressOverrides;
 use crate::dem::system::DemSystem;
 use crate::error::Result;
-use crate::io::atomic::prepare_output_dir;
 use crate::io::csv::{CsvWriter, Field};
 use crate::io::run_output::{
     particles_csv, wall_columns, wall_values, write_contact_rows, write_file, SavedState,
@@ -31,7 +30,7 @@ pub struct RveArgs {
 
 pub fn run(args: &RveArgs) -> Result<()> {
     let mut spec = load_rve_config(&args.config)?;
-    let out = prepare_output_dir(&args.out)?;
+    let out = crate::io::output_dir::start(&args.out)?;
     let file = |name: &str| out.path().join(name);
     if !args.quiet {
         eprintln!(
@@ -57,6 +56,17 @@ pub fn run(args: &RveArgs) -> Result<()> {
     header.extend(wall_columns(spec.system.walls.len()));
     header.extend(crate::dem::energy::ENERGY_COLUMNS.map(String::from));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
+    let frames = spec.scenario.step_estimate() / spec.output_every.max(1) + 1;
+    crate::io::output_dir::ensure_free_space(
+        out.path(),
+        &crate::io::output_dir::rve_run_estimate(
+            spec.system.particles.len() as u64,
+            frames,
+            header.len() as u64,
+            spec.vtk,
+            spec.contact_history,
+        ),
+    )?;
     let mut history = CsvWriter::create(&file("history.csv"), &header)?;
     let mut contacts = if spec.contact_history {
         Some(CsvWriter::create(

@@ -107,8 +107,8 @@ pub fn write(dir: &Path, checkpoint: &Checkpoint) -> Result<(), FemError> {
     std::fs::create_dir_all(dir).map_err(|e| FemError::io(dir, e))?;
     let bytes = encode(checkpoint)?;
     let path = dir.join(FILE_NAME);
-    crate::io::atomic::write_atomic(&path, |out| std::io::Write::write_all(out, &bytes))
-        .map_err(|e| FemError::Other(e.to_string()))
+    crate::io::atomic::write_atomic_synced(&path, |out| std::io::Write::write_all(out, &bytes))
+        .map_err(|e| FemError::Other(format!("checkpoint not written: {e}")))
 }
 
 /// The checkpoint file of `path` (a checkpoint directory or the file).

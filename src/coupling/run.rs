@@ -123,6 +123,14 @@ pub fn run_coupled(
             .map(checkpoint::file_of)
             .and_then(|f| f.parent().and_then(Path::parent).map(Path::to_path_buf));
         copy_earlier_files(source.as_deref(), out_dir, &mesh_series, &rve_series)?;
+        // the collections of the steps so far (complete even when the
+        // checkpoint was the last step's and no step remains to run)
+        if !mesh_series.is_empty() {
+            write_series(out_dir, "mesh.pvd", &mesh_series)?;
+        }
+        for (g, series) in rve_series.iter().filter(|(_, s)| !s.is_empty()) {
+            write_series(out_dir, &collection_name(*g), series)?;
+        }
     }
     let conv = RefCell::new(Table::create(
         &out_dir.join("convergence.csv"),
@@ -162,10 +170,34 @@ pub fn run_coupled(
         }
         Ok(())
     };
+    let checkpoint_dir = out_dir.join("checkpoint");
+    let restarted_elsewhere = options
+        .restart
+        .as_deref()
+        .is_some_and(|p| checkpoint::file_of(p) != checkpoint_dir.join(checkpoint::FILE_NAME));
+    if restarted_elsewhere {
+        // the restored state is this run's first checkpoint: the directory
+        // is restartable from the start (and complete when the checkpoint
+        // was the last step's and nothing remains to run)
+        checkpoint::write(
+            &checkpoint_dir,
+            &Checkpoint {
+                step: model.steps_done,
+                problem: problem_text.clone(),
+                model: model.checkpoint(),
+                convergence: conv.borrow().rows.clone(),
+                load_displacement: ld.rows.clone(),
+                stress_strain: ss.rows.clone(),
+                mesh_series: mesh_series.clone(),
+                rve_series: rve_series.clone(),
+            },
+        )?;
+    }
     if model.steps_done == 0 {
         ss.push(stress_strain_row(0, &model))?;
         write_outputs(&model, 0, &mut mesh_series, &mut rve_series)?;
     }
+    ensure_room_for_the_run(&problem, &model, out_dir, &problem_text)?;
     progress.set_label("couple");
     progress.set_position(model.steps_done as u64);
     let mut settings = problem.steps.settings();
@@ -187,7 +219,7 @@ pub fn run_coupled(
                     && (rec.step.is_multiple_of(checkpoint_every) || rec.step == count))
             {
                 checkpoint::write(
-                    &out_dir.join("checkpoint"),
+                    &checkpoint_dir,
                     &Checkpoint {
                         step: rec.step,
                         problem: problem_text.clone(),
@@ -228,7 +260,8 @@ pub fn run_coupled(
 }
 
 /// After a restart into another directory, copy the VTK files of the steps
-/// before the checkpoint from the directory that holds it (when present).
+/// before the checkpoint (meshes, their Gauss-point files, RVE snapshots)
+/// from the directory that holds it (when present).
 fn copy_earlier_files(
     source: Option<&Path>,
     out_dir: &Path,
@@ -241,15 +274,65 @@ fn copy_earlier_files(
     if source == out_dir {
         return Ok(());
     }
-    let names = mesh_series
+    let mesh_files = mesh_series
         .iter()
-        .chain(rve_series.iter().flat_map(|(_, s)| s.iter()))
-        .map(|(_, n)| n);
-    for name in names {
+        .flat_map(|(_, n)| [n.clone(), crate::fem::output::gauss_points_file(n)]);
+    let rve_files = rve_series
+        .iter()
+        .flat_map(|(_, s)| s.iter())
+        .map(|(_, n)| n.clone());
+    for name in mesh_files.chain(rve_files) {
+        let name = &name;
         let from = source.join(name);
         if from.exists() {
             std::fs::copy(&from, out_dir.join(name)).map_err(|e| FemError::io(&from, e))?;
         }
     }
     Ok(())
+}
+
+/// Start-up check of the free space, before the first load step: the
+/// run needs two checkpoints (measured: the encoded checkpoint of the
+/// current state), one output step's files per remaining output step
+/// (measured: the files of the last written output step), and at most
+/// `(max_iterations + 1) × (cuts + 1)` convergence rows plus two table rows
+/// per load step (counted at 400 bytes a row), and its plots. Refused
+/// with exit code 2 naming the directory, the bytes needed and free.
+fn ensure_room_for_the_run(
+    problem: &Problem,
+    model: &Model,
+    out_dir: &Path,
+    problem_text: &str,
+) -> Result<(), FemError> {
+    use crate::io::output_dir::{bytes_of_files, ensure_free_space, RunSizeEstimate};
+    let steps = &problem.steps;
+    let remaining = steps.count.saturating_sub(model.steps_done) as u64;
+    let every = problem.output.vtk_every as u64;
+    let checkpoint = if steps.checkpoint_every > 0 {
+        let ck = Checkpoint {
+            step: model.steps_done,
+            problem: problem_text.to_owned(),
+            model: model.checkpoint(),
+            convergence: Vec::new(),
+            load_displacement: Vec::new(),
+            stress_strain: Vec::new(),
+            mesh_series: Vec::new(),
+            rve_series: Vec::new(),
+        };
+        checkpoint::encode(&ck)?.len() as u64
+    } else {
+        0
+    };
+    let written = bytes_of_files(out_dir, &["mesh_", "rve_", "gauss_points_"]);
+    let output_steps_written = (model.steps_done as u64 / every.max(1)) + 1;
+    let rows_per_step = ((steps.max_iterations + 1) * (steps.cuts + 1) + 2) as u64;
+    let estimate = RunSizeEstimate {
+        checkpoint,
+        outputs: remaining.checked_div(every).map_or(0, |n| n + 1),
+        per_output: written / output_steps_written,
+        rows: remaining * rows_per_step,
+        per_row: 400,
+        final_files: crate::io::output_dir::FINAL_FIXED_BYTES,
+    };
+    ensure_free_space(out_dir, &estimate).map_err(|e| FemError::BadInput(e.to_string()))
 }

@@ -9,8 +9,10 @@
 //!   interrupted run (crash, Ctrl-C, blow-up) leaves only the `.partial-…`
 //!   directory, which cannot be mistaken for a finished result.
 //!
-//! No `fsync` is done: the guarantee is against interrupted processes, not
-//! against power loss.
+//! Checkpoints are written with [`write_atomic_synced`] (`fsync` before the
+//! rename, so that a full disk is reported at write time even by file
+//! systems that defer allocation); other files are not fsynced: the
+//! guarantee is against interrupted processes, not against power loss.
 
 use super::error::{IoError, Result};
 use std::fs::{self, File};
@@ -56,21 +58,54 @@ pub fn commit_temporary(tmp: &Path, path: &Path) -> Result<()> {
 
 /// Write `path` atomically: `fill` writes the content into a buffered
 /// temporary file which is then renamed onto `path`. On any error the
-/// temporary file is removed and `path` is left untouched.
+/// temporary file is removed, `path` is left untouched, and the error
+/// names `path` and the OS error (e.g. "No space left on device").
 pub fn write_atomic<F>(path: &Path, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+{
+    write_atomic_with(path, false, fill)
+}
+
+/// [`write_atomic`], and the temporary file is flushed to the device
+/// (`fsync`) before the rename: for checkpoints, where a write error that
+/// a file system reports only at `fsync` (delayed allocation, network
+/// file systems) must not go unnoticed.
+pub fn write_atomic_synced<F>(path: &Path, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+{
+    write_atomic_with(path, true, fill)
+}
+
+fn write_atomic_with<F>(path: &Path, sync: bool, fill: F) -> Result<()>
 where
     F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 {
     let tmp = temporary_path(path, false);
     let file = File::create(&tmp).map_err(|e| IoError::os("cannot create", &tmp, e))?;
-    let mut out = BufWriter::new(file);
-    let written = fill(&mut out).and_then(|()| out.flush());
-    drop(out);
-    if let Err(e) = written {
+    if let Err(e) = fill_file(file, path, sync, fill) {
         let _ = fs::remove_file(&tmp);
-        return Err(IoError::os("cannot write", &tmp, e));
+        return Err(e);
     }
     commit_temporary(&tmp, path)
+}
+
+/// Write into the open `file` through a buffer with `fill`, flush it, and
+/// `fsync` it when `sync`; an error names `path` (the file the user
+/// knows, not a temporary name).
+pub fn fill_file<F>(file: File, path: &Path, sync: bool, fill: F) -> Result<()>
+where
+    F: FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+{
+    let mut out = BufWriter::new(file);
+    let written = fill(&mut out).and_then(|()| out.flush());
+    let synced = written.and_then(|()| match out.into_inner() {
+        Ok(f) if sync => f.sync_all(),
+        Ok(_) => Ok(()),
+        Err(e) => Err(e.into_error()),
+    });
+    synced.map_err(|e| IoError::os("cannot write", path, e))
 }
 
 /// A run directory under construction; see [`prepare_output_dir`].
@@ -82,7 +117,8 @@ pub struct OutputDir {
 
 /// Start an output directory `dir`: create the empty sibling
 /// `DIR.partial-<pid>` (and the missing parents of `dir`) and check that a
-/// file can be written in it, so that an unwritable destination fails at
+/// file can be written and fsynced in it
+/// ([`super::output_dir::probe_writable`]), so that an unwritable destination fails at
 /// start-up, not after hours of simulation. Write everything into
 /// [`OutputDir::path`], then call [`OutputDir::finish`].
 pub fn prepare_output_dir(dir: &Path) -> Result<OutputDir> {
@@ -111,11 +147,7 @@ pub fn prepare_output_dir(dir: &Path) -> Result<OutputDir> {
     }
     fs::create_dir(&partial)
         .map_err(|e| IoError::os("cannot create output directory", &partial, e))?;
-    let probe = partial.join(".write-test");
-    File::create(&probe)
-        .and_then(|mut f| f.write_all(b"ok"))
-        .map_err(|e| IoError::os("output directory is not writable:", &partial, e))?;
-    fs::remove_file(&probe).map_err(|e| IoError::os("cannot remove", &probe, e))?;
+    super::output_dir::probe_writable(&partial)?;
     Ok(OutputDir {
         target: dir.to_path_buf(),
         partial,
@@ -166,5 +198,44 @@ impl OutputDir {
             fs::remove_dir_all(&old).map_err(|e| IoError::os("cannot remove", &old, e))?;
         }
         Ok(self.target)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `/dev/full` fails every write with ENOSPC: the write-time error of
+    /// a full disk, named with the file being written.
+    #[test]
+    fn a_full_device_gives_a_write_error_naming_the_file() {
+        let full = Path::new("/dev/full");
+        let Ok(file) = fs::OpenOptions::new().write(true).open(full) else {
+            eprintln!("skipped: no /dev/full");
+            return;
+        };
+        for sync in [false, true] {
+            let err = fill_file(file.try_clone().expect("clone"), full, sync, |out| {
+                out.write_all(&[b'x'; 1 << 16])
+            })
+            .expect_err("ENOSPC");
+            let m = err.to_string();
+            assert!(m.contains("/dev/full"), "{m}");
+            assert!(m.contains("No space left on device"), "{m}");
+        }
+    }
+
+    #[test]
+    fn a_failed_atomic_write_names_the_target_and_leaves_no_temporary() {
+        let dir = std::env::temp_dir().join(format!("fexdem-atomic-{}", std::process::id()));
+        fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("checkpoint.json");
+        let err = write_atomic_synced(&path, |_| Err(std::io::Error::other("disk quota")))
+            .expect_err("fails");
+        let m = err.to_string();
+        assert!(m.contains(&path.display().to_string()), "{m}");
+        let left: Vec<_> = fs::read_dir(&dir).expect("dir").collect();
+        assert!(left.is_empty(), "temporary file left behind");
+        let _ = fs::remove_dir_all(&dir);
     }
 }

@@ -8,6 +8,7 @@ pub mod atomic;
 pub mod csv;
 pub mod error;
 pub mod json;
+pub mod output_dir;
 pub mod packing_csv;
 pub mod plot;
 pub mod progress;
