@@ -85,19 +85,25 @@ pub fn state_json(data: &[u8]) -> Outcome {
     }
 }
 
-/// A binary RVE checkpoint ([`crate::rve::checkpoint`]), as read at a
-/// restart, then the stress report of the RVE it holds (what a restored
-/// Gauss point computes first). The fuzzer's bytes are tried twice: as
-/// they are (the header, length and CRC checks), and as a payload
-/// re-framed with a valid header, so that mutations reach the state
-/// decoder behind the checksum too.
+/// A binary RVE checkpoint ([`crate::rve::checkpoint`]) as read at a
+/// restart (magic, version, length and CRC-32 checked before the state
+/// is decoded), then the stress report of the RVE it holds (what a
+/// restored Gauss point computes first).
 pub fn rve_checkpoint(data: &[u8]) -> Outcome {
+    decode_rve(data)
+}
+
+/// The state decoder behind the checksum: the fuzzer's bytes (without a
+/// checkpoint header, if they have one) framed with a valid header, so
+/// that every mutation reaches the postcard decoder and [`crate::rve::Rve::new`].
+/// Such an input is a deliberately forged file (a damaged one fails the
+/// CRC-32 first); see docs/reliability.md for what this target found.
+pub fn rve_state(data: &[u8]) -> Outcome {
     let payload = data
         .get(rve_checkpoint_header_len()..)
         .filter(|_| data.starts_with(crate::rve::checkpoint::MAGIC))
         .unwrap_or(data);
-    let _ = decode_rve(&frame_rve_payload(payload));
-    decode_rve(data)
+    decode_rve(&frame_rve_payload(payload))
 }
 
 fn rve_checkpoint_header_len() -> usize {

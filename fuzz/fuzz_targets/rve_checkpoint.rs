@@ -1,5 +1,5 @@
 //! The binary RVE checkpoint (header, CRC-32, postcard state) as read at a
-//! restart, as it is and re-framed with a valid header.
+//! restart.
 #![no_main]
 use libfuzzer_sys::fuzz_target;
 

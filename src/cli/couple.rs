@@ -58,6 +58,9 @@ const DEFAULT_INPUTS: [(&str, &str); 3] = [
 const DEFAULT_INPUT_DIR: &str = "default_input";
 
 fn fem_error(error: FemError) -> FexdemError {
+    if let FemError::BadInput(message) = error {
+        return FexdemError::BadInput(message); // one "bad input:" prefix
+    }
     match error.exit_code() {
         2 => FexdemError::BadInput(error.to_string()),
         3 => FexdemError::Simulation(error.to_string()),

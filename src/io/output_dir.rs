@@ -149,6 +149,13 @@ pub fn ensure_free_space(
 /// fsynced file). Any failure is the destination the user chose: a bad
 /// input (exit code 2) naming it, before any simulation.
 pub fn start(dir: &Path) -> std::result::Result<OutputDir, crate::error::FexdemError> {
+    if let Some(file) = dir.ancestors().skip(1).find(|a| a.is_file()) {
+        return Err(crate::error::FexdemError::BadInput(format!(
+            "--out {}: cannot be used as output directory: {} is a regular file, not a directory",
+            dir.display(),
+            file.display()
+        )));
+    }
     prepare_output_dir(dir).map_err(|e| {
         crate::error::FexdemError::BadInput(format!(
             "--out {}: cannot be used as output directory: {e}",
