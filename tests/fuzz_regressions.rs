@@ -195,3 +195,22 @@ fn a_device_path_is_refused_not_read_forever() {
         "{err}"
     );
 }
+
+/// Forged RVE states (a payload framed with a *valid* checksum, so the
+/// decoder trusts it) that the `rve_state` fuzzer found to panic the
+/// engine: `fuzz/known_failures/rve_state/`. Open (docs/reliability.md,
+/// "Fuzzing"): the decoded `DemSystem` is not checked for internal
+/// consistency (indices of loads, contacts, materials, array lengths);
+/// a damaged file never gets there (its CRC-32 fails first).
+#[test]
+#[ignore = "open: forged RVE states with a valid checksum can panic the engine"]
+fn forged_rve_states_are_refused_not_panicking() {
+    let mut failures = Vec::new();
+    for path in files(&fuzz_dir("known_failures", "rve_state")) {
+        let data = std::fs::read(&path).expect("readable");
+        if let Err(e) = check(fuzzing::rve_state, &data, &path.display().to_string()) {
+            failures.push(e);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
