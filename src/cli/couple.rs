@@ -11,11 +11,11 @@
 use crate::coupling::{run_coupled, CoupleOptions};
 use crate::error::{FexdemError, Result};
 use crate::fem::FemError;
-use crate::io::atomic::prepare_output_dir;
+use crate::io::atomic::{prepare_output_dir, OutputDir};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct CoupleArgs {
     /// Problem file (TOML); without it the embedded default runs.
     pub problem: Option<PathBuf>,
@@ -67,23 +67,88 @@ fn fem_error(error: FemError) -> FexdemError {
 }
 
 pub fn run(args: &CoupleArgs) -> Result<()> {
-    let out = prepare_output_dir(&args.out)?;
+    #[cfg(feature = "mpi")]
+    if let Some(session) = crate::coupling::mpi::Session::start()? {
+        let context = session.context();
+        let part = Part {
+            rank: context.rank(),
+            ranks: context.size(),
+            mpi: true,
+            options: CoupleOptions {
+                mpi: Some(context),
+                ..CoupleOptions::default()
+            },
+        };
+        let result = run_part(args, part);
+        return session.finish(result);
+    }
+    run_part(
+        args,
+        Part {
+            rank: 0,
+            ranks: 1,
+            mpi: false,
+            options: CoupleOptions::default(),
+        },
+    )
+}
+
+/// This process's part of the run: the only one, or one MPI rank. Rank 0
+/// writes the output directory; the others write their copy of it into a
+/// scratch directory that is removed at the end.
+struct Part {
+    rank: usize,
+    ranks: usize,
+    /// Started by an MPI launcher (feature `mpi`).
+    mpi: bool,
+    options: CoupleOptions,
+}
+
+fn run_part(args: &CoupleArgs, part: Part) -> Result<()> {
+    if part.rank == 0 {
+        return run_into(args, part, prepare_output_dir(&args.out)?);
+    }
+    let scratch = std::env::temp_dir().join(format!(
+        "fexdem-couple-rank{}-{}",
+        part.rank,
+        std::process::id()
+    ));
+    let out = prepare_output_dir(&scratch)?;
+    let path = out.path().to_path_buf();
+    let result = run_into(args, part, out);
+    let _ = std::fs::remove_dir_all(path);
+    result
+}
+
+fn run_into(args: &CoupleArgs, part: Part, out: OutputDir) -> Result<()> {
+    let root = part.rank == 0;
+    let args = &CoupleArgs {
+        quiet: args.quiet || !root,
+        ..args.clone()
+    };
     let problem = match &args.problem {
         Some(file) => file.clone(),
         None => write_default_problem(&out.path().join(DEFAULT_INPUT_DIR))?,
     };
     if !args.quiet {
-        eprintln!("fexdem couple: {}", problem.display());
+        let ranks = match (part.mpi, part.ranks) {
+            (false, _) => String::new(),
+            (true, 1) => " (MPI: 1 rank)".to_owned(),
+            (true, n) => format!(" (MPI: {n} ranks)"),
+        };
+        eprintln!("fexdem couple: {}{ranks}", problem.display());
     }
-    let options = CoupleOptions {
-        restart: args.restart.clone(),
-        stop_after_step: args.stop_after,
-        quiet: args.quiet,
-    };
+    let mut options = part.options;
+    options.restart = args.restart.clone();
+    options.stop_after_step = args.stop_after;
+    options.quiet = args.quiet;
     let start = std::time::Instant::now();
     let summary =
         super::with_threads(args.threads, || run_coupled(&problem, out.path(), &options))?
             .map_err(fem_error)?;
+    if !root {
+        return Ok(());
+    }
     crate::coupling::output::write_plots(out.path())?;
     if args.problem.is_none() {
         let _ = std::fs::remove_dir_all(out.path().join(DEFAULT_INPUT_DIR));

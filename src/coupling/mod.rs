@@ -10,11 +10,15 @@
 //!   every Gauss point.
 //! * [`run`] — the driver: [`run::run_coupled`] (used by `fexdem couple`).
 //! * [`checkpoint`] — whole-problem checkpoint/restart, bit-identical.
+//! * `mpi` (cargo feature `mpi`) — the RVE Gauss points split over MPI
+//!   ranks, bit-identical to the threaded run.
 //! * [`output`], [`snapshot`] — result tables, plots, RVE particle files.
 
 pub mod base64;
 pub mod checkpoint;
 pub mod factory;
+#[cfg(feature = "mpi")]
+pub mod mpi;
 pub mod output;
 pub mod run;
 pub mod rve_point;

@@ -17,6 +17,7 @@ use std::cell::RefCell;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 
+use crate::fem::material::MaterialPoint;
 use crate::fem::output::{write_pvd, write_vtu};
 use crate::fem::problem::Problem;
 use crate::fem::quadrature::element_rule;
@@ -41,6 +42,9 @@ pub struct CoupleOptions {
     pub stop_after_step: Option<usize>,
     /// No progress bar.
     pub quiet: bool,
+    /// Split the RVE Gauss points over these MPI ranks ([`super::mpi`]).
+    #[cfg(feature = "mpi")]
+    pub mpi: Option<std::sync::Arc<super::mpi::MpiContext>>,
 }
 
 /// The Gauss-point offset of every element (element by element, in
@@ -57,12 +61,24 @@ fn gauss_point_offsets(problem: &Problem, mesh: &crate::fem::Mesh) -> (Vec<usize
 
 /// Build the model of `problem` with `library`'s material points.
 pub fn build_model(problem: &Problem, library: &MaterialLibrary) -> Result<Model, FemError> {
+    build_model_with(problem, |m, gp| {
+        library.material_point(&problem.material[m], m, gp)
+    })
+}
+
+/// Build the model of `problem` with the material points of `make(m, gp)`
+/// (m: index of the `[[material]]`, gp: global Gauss point, element by
+/// element in quadrature order; called in increasing gp).
+pub fn build_model_with(
+    problem: &Problem,
+    mut make: impl FnMut(usize, usize) -> Result<Box<dyn MaterialPoint>, FemError>,
+) -> Result<Model, FemError> {
     let mesh = problem.read_mesh()?;
     let owner = problem.element_materials(&mesh)?;
     let loads = problem.load_case(&mesh, &owner)?;
     let (offsets, _) = gauss_point_offsets(problem, &mesh);
     let mut model = Model::new(mesh, loads, problem.integration, |e, g| {
-        library.material_point(&problem.material[owner[e]], owner[e], offsets[e] + g)
+        make(owner[e], offsets[e] + g)
     })?;
     model.gauss_point_prepass = true;
     Ok(model)
@@ -99,6 +115,12 @@ pub fn run_coupled(
     let progress = Progress::new(count as u64, "couple", options.quiet);
     progress.set_label("RVE build");
     let library = MaterialLibrary::build(&problem, &problem.output.rve_snapshots)?;
+    #[cfg(feature = "mpi")]
+    let mut model = match &options.mpi {
+        Some(ctx) => super::mpi::build_model(ctx, &problem, &library)?,
+        None => build_model(&problem, &library)?,
+    };
+    #[cfg(not(feature = "mpi"))]
     let mut model = build_model(&problem, &library)?;
     std::fs::create_dir_all(out_dir).map_err(|e| FemError::io(out_dir, e))?;
 
