@@ -97,6 +97,9 @@ fn build_mpi_binary() -> PathBuf {
 
 fn mpirun(ranks: usize, binary: &Path, args: &[&str]) -> Command {
     let mut c = Command::new("mpirun");
+    // Open MPI's shared-memory single-copy (CMA) needs ptrace rights that
+    // containers often lack; the copy-in/copy-out path works everywhere
+    c.env("OMPI_MCA_btl_vader_single_copy_mechanism", "none");
     c.args(["--allow-run-as-root", "--oversubscribe", "-n"])
         .arg(ranks.to_string())
         .arg(binary)

@@ -79,6 +79,10 @@ pub fn run(args: &CoupleArgs) -> Result<()> {
                 ..CoupleOptions::default()
             },
         };
+        let args = &CoupleArgs {
+            threads: args.threads.or_else(|| session.default_threads()),
+            ..args.clone()
+        };
         let result = run_part(args, part);
         return session.finish(result);
     }

@@ -87,6 +87,9 @@ use super::rve_point::{RveClock, SnapshotSlot, OUTPUT_NAMES};
 /// of them is present, so the binary built with `mpi` still runs alone.
 const LAUNCHER_VARIABLES: [&str; 4] = ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMI_RANK", "PMIX_RANK"];
 
+/// Ranks on this node, as the launchers report them.
+const LOCAL_SIZE_VARIABLES: [&str; 2] = ["OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS"];
+
 /// Message tags of the point-to-point transfers.
 const TAG_CHECKPOINT: i32 = 17;
 const TAG_SNAPSHOT: i32 = 18;
@@ -263,6 +266,18 @@ impl Session {
             context,
             _universe: universe,
         }))
+    }
+
+    /// Rayon threads per rank when `--threads` is not given: the cores of
+    /// this node divided by the ranks on it (`OMPI_COMM_WORLD_LOCAL_SIZE`
+    /// of Open MPI, `MPI_LOCALNRANKS` of MPICH), at least 1; `None` when
+    /// the launcher does not say.
+    pub fn default_threads(&self) -> Option<usize> {
+        let local: usize = LOCAL_SIZE_VARIABLES
+            .iter()
+            .find_map(|v| std::env::var(v).ok()?.parse().ok())?;
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        Some((cores / local.max(1)).max(1))
     }
 
     /// The ranks of this job.
