@@ -9,8 +9,8 @@
 //! (`cargo build --release --features mpi` into target/mpi, so the outer
 //! `cargo test` is not blocked), runs tests/data/mpi/column.toml (one hex8,
 //! 8 Gauss points with 80-sphere RVEs, 2 load steps) threaded and under
-//! `mpirun -n 2` and `-n 3` (blocks 4+4 and 2+3+3), and a checkpoint /
-//! `--restart` under `mpirun -n 2`.
+//! `mpirun -n 2` and `-n 3` (blocks 4+4 and 2+3+3), and a checkpoint
+//! written under `mpirun -n 2`, restarted with 2 and with 3 ranks.
 //!
 //! Without `mpirun` it is skipped with a message, except when the
 //! environment variable `CI` is set (the CI installs Open MPI): then it fails.
@@ -264,6 +264,31 @@ fn mpi_ranks_give_the_threaded_results_bit_for_bit() {
         Path::new(&threaded),
         Path::new(&resumed),
         "mpirun -n 2, stopped after step 1 and restarted",
+    );
+
+    // the checkpoint is complete (rank 0 gathered every RVE): it does not
+    // depend on the rank count that wrote it
+    let resumed_three = out("resumed_three");
+    run(
+        mpirun(
+            3,
+            &binary,
+            &[
+                "couple",
+                p,
+                "--out",
+                &resumed_three,
+                "--restart",
+                checkpoint.to_str().expect("path"),
+                "--quiet",
+            ],
+        ),
+        "mpirun -n 3 --restart (checkpoint of -n 2)",
+    );
+    assert_same_results(
+        Path::new(&threaded),
+        Path::new(&resumed_three),
+        "checkpoint of mpirun -n 2 restarted with -n 3",
     );
 
     // the other ranks wrote only into their scratch directories, removed
