@@ -8,7 +8,8 @@
 //! convergence.csv may differ). The test builds the `mpi` binary
 //! (`cargo build --release --features mpi` into target/mpi, so the outer
 //! `cargo test` is not blocked), runs tests/data/mpi/column.toml (one hex8,
-//! 8 Gauss points with 80-sphere RVEs, 2 load steps) threaded and under
+//! 8 Gauss points with 80-sphere RVEs, 2 load steps, the second one cut
+//! and retried) threaded and under
 //! `mpirun -n 2` and `-n 3` (blocks 4+4 and 2+3+3), and a checkpoint
 //! written under `mpirun -n 2`, restarted with 2 and with 3 ranks.
 //!
@@ -203,6 +204,14 @@ fn mpi_ranks_give_the_threaded_results_bit_for_bit() {
             &["couple", p, "--out", &threaded, "--threads", "2", "--quiet"],
         ),
         "threaded run",
+    );
+
+    // step 2 is cut once (max_iterations = 2): the comparison covers the
+    // revert of every RVE and the retry
+    let rows = convergence_without_time(Path::new(&threaded));
+    assert!(
+        rows.iter().any(|r| r.contains("no convergence")),
+        "the test problem no longer cuts a step: {rows:?}"
     );
 
     // two ranks (Gauss points 0-3 | 4-7), one thread each; the log header
