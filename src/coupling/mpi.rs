@@ -252,7 +252,15 @@ impl Session {
             .iter()
             .any(|v| std::env::var_os(v).is_some())
         {
-            return Ok(None);
+            return match std::env::var("SLURM_NTASKS").map(|n| n.parse::<usize>()) {
+                // N copies of the whole run into one directory: refuse
+                Ok(Ok(n)) if n > 1 && std::env::var_os("SLURM_PROCID").is_some() => {
+                    Err(FexdemError::BadInput(format!(
+                        "started by srun as one of {n} tasks without an MPI environment (no PMI/PMIx variables); use `srun --mpi=pmix` (or pmi2), or mpirun"
+                    )))
+                }
+                _ => Ok(None),
+            };
         }
         let (universe, level) = mpi::initialize_with_threading(Threading::Serialized)
             .ok_or_else(|| FexdemError::Other("MPI was already initialised".into()))?;

@@ -11,7 +11,9 @@
 //! `steps.checkpoint_every` steps.
 //!
 //! Results do not depend on the number of threads: Gauss points are
-//! independent, and the assembly sums in element order.
+//! independent, and the assembly sums in element order. With the feature
+//! `mpi` and [`CoupleOptions`]`::mpi`, the RVE Gauss points are split over
+//! MPI ranks instead (`super::mpi`), with the same results.
 
 use std::cell::RefCell;
 use std::path::{Path, PathBuf};
