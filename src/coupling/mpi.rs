@@ -713,7 +713,7 @@ fn rve_gauss_points(
 }
 
 /// Build the model of `problem` for this rank: classical Gauss points as
-/// usual, RVE Gauss points as [`DistributedPoint`]s (this rank's block with
+/// usual, RVE Gauss points as `DistributedPoint`s (this rank's block with
 /// their RVE, the others as proxies).
 pub fn build_model(
     ctx: &Arc<MpiContext>,
