@@ -11,7 +11,9 @@
 //! 8 Gauss points with 80-sphere RVEs, 2 load steps, the second one cut
 //! and retried) threaded and under
 //! `mpirun -n 2` and `-n 3` (blocks 4+4 and 2+3+3), and a checkpoint
-//! written under `mpirun -n 2`, restarted with 2 and with 3 ranks.
+//! written under `mpirun -n 2`, restarted with 2 and with 3 ranks; and a
+//! problem whose RVEs all fail (tests/data/mpi/failing.toml) stops with exit
+//! code 3 and the same convergence.csv threaded and under `mpirun -n 2`.
 //!
 //! Without `mpirun` it is skipped with a message, except when the
 //! environment variable `CI` is set (the CI installs Open MPI): then it fails.
@@ -44,8 +46,17 @@ fn scratch() -> PathBuf {
     dir
 }
 
-/// Run `command` to completion within [`RUN_TIMEOUT`]; returns its stderr.
-fn run(mut command: Command, what: &str) -> String {
+/// Run `command` to completion within [`RUN_TIMEOUT`]; returns its stderr
+/// and asserts success.
+fn run(command: Command, what: &str) -> String {
+    let (status, text) = run_status(command, what);
+    assert!(status.success(), "{what}: {status}\n{text}");
+    text
+}
+
+/// Run `command` to completion within [`RUN_TIMEOUT`]: exit status and
+/// output (stdout and stderr).
+fn run_status(mut command: Command, what: &str) -> (std::process::ExitStatus, String) {
     let log = std::env::temp_dir().join(format!(
         "fexdem-mpi-test-{}-{}.log",
         std::process::id(),
@@ -74,8 +85,20 @@ fn run(mut command: Command, what: &str) -> String {
     };
     let text = std::fs::read_to_string(&log).unwrap_or_default();
     let _ = std::fs::remove_file(&log);
-    assert!(status.success(), "{what}: {status}\n{text}");
-    text
+    (status, text)
+}
+
+/// The `NAME.partial-<pid>` directory a failed run into `dir/NAME` left.
+fn partial_dir(dir: &Path, name: &str) -> PathBuf {
+    std::fs::read_dir(dir)
+        .expect("scratch directory")
+        .flatten()
+        .map(|e| e.path())
+        .find(|p| {
+            p.file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&format!("{name}.partial-")))
+        })
+        .unwrap_or_else(|| panic!("no {name}.partial-* in {}", dir.display()))
 }
 
 /// `cargo build --release --features mpi` into target/mpi; the binary.
@@ -298,6 +321,44 @@ fn mpi_ranks_give_the_threaded_results_bit_for_bit() {
         Path::new(&threaded),
         Path::new(&resumed_three),
         "checkpoint of mpirun -n 2 restarted with -n 3",
+    );
+
+    // RVE failures: every attempt fails on every Gauss point, the step is
+    // cut twice, exit code 3, as in the threaded run; the failures of rank
+    // 0's points reach rank 1 with their messages (same convergence.csv)
+    let failing = manifest_dir().join("tests/data/mpi/failing.toml");
+    let f = failing.to_str().expect("path");
+    let (status, threaded_log) = run_status(
+        fexdem(
+            Path::new(env!("CARGO_BIN_EXE_fexdem")),
+            &["couple", f, "--out", &out("fail_threaded"), "--quiet"],
+        ),
+        "threaded run of the failing problem",
+    );
+    assert_eq!(
+        status.code(),
+        Some(3),
+        "threaded failing run: {threaded_log}"
+    );
+    let (status, mpi_log) = run_status(
+        mpirun(
+            2,
+            &binary,
+            &["couple", f, "--out", &out("fail_mpi"), "--quiet"],
+        ),
+        "mpirun -n 2 of the failing problem",
+    );
+    assert_eq!(status.code(), Some(3), "mpirun -n 2 failing run: {mpi_log}");
+    assert!(
+        mpi_log.contains("overlap") && threaded_log.contains("overlap"),
+        "the failure does not name its cause:\n{threaded_log}\n{mpi_log}"
+    );
+    let rows = convergence_without_time(&partial_dir(&dir, "fail_threaded"));
+    assert!(rows.iter().filter(|r| r.contains("overlap")).count() >= 3);
+    assert_eq!(
+        rows,
+        convergence_without_time(&partial_dir(&dir, "fail_mpi")),
+        "failing problem: convergence.csv of mpirun -n 2 differs"
     );
 
     // the other ranks wrote only into their scratch directories, removed

@@ -46,9 +46,12 @@
 //!   VTU files and checkpoints equal those of the threaded run; only the
 //!   `rve_time_s` column (CPU seconds, summed over the ranks) differs.
 //! * **Errors.** An RVE failure travels with the answers, so every rank
-//!   cuts the step identically. Any error that ends the run on one rank
-//!   aborts the whole job (`MPI_Abort` with the exit code), since the
-//!   other ranks may wait in a collective.
+//!   cuts the step identically. An error that ends the run on every rank
+//!   (a step that fails after its cuts, bad input) is reported by rank 0
+//!   with the exit code of a threaded run; an error on some ranks only
+//!   aborts the whole job (`MPI_Abort` with the exit code) after a grace
+//!   period, since the other ranks may wait in a collective
+//!   ([`Session::finish`]).
 //!
 //! The pass relies on the solver's call pattern: per Newton iteration one
 //! prepass call per Gauss point, then at most one assembly call per Gauss
@@ -228,6 +231,27 @@ impl MpiContext {
         bytes
     }
 
+    /// Whether every rank reaches this point within `grace` (a
+    /// non-blocking barrier, polled).
+    fn all_stopped(&self, grace: std::time::Duration) -> bool {
+        let comm = self.comm();
+        let mut request = comm.0.immediate_barrier();
+        let deadline = std::time::Instant::now() + grace;
+        loop {
+            match request.test() {
+                Ok(_) => return true,
+                Err(pending) => request = pending,
+            }
+            if std::time::Instant::now() > deadline {
+                // an incomplete request must not be dropped; the job is
+                // aborted next
+                std::mem::forget(request);
+                return false;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
     /// Stop every rank of the job with `code` (`MPI_Abort`).
     fn abort(&self, code: i32) -> ! {
         // no unlock needed: the process ends here
@@ -293,19 +317,36 @@ impl Session {
         self.context.clone()
     }
 
-    /// End the run: `Ok` finalises MPI normally; an error is printed (with
-    /// the rank) and aborts the whole job with its exit code, since the
-    /// other ranks may be waiting in a collective.
+    /// End the run. `Ok` finalises MPI normally. After an error, the ranks
+    /// wait up to [`ERROR_GRACE`] for each other (a non-blocking barrier):
+    /// when all of them stopped (an error every rank saw, e.g. a step that
+    /// failed after its cuts, or bad input), rank 0 returns the error (the
+    /// caller prints it, exit code as in a threaded run, which the launcher
+    /// returns) and the others exit quietly with 0 (a non-zero exit would
+    /// make mpirun kill rank 0 before it reports); otherwise the error is
+    /// printed with the
+    /// rank and the whole job is aborted (`MPI_Abort` with the exit code),
+    /// since the other ranks may wait in a collective forever.
     pub fn finish(self, result: crate::error::Result<()>) -> crate::error::Result<()> {
-        if let Err(e) = &result {
-            if self.context.size > 1 {
-                eprintln!("fexdem couple (MPI rank {}): {e}", self.context.rank);
-                self.context.abort(e.exit_code());
+        let Err(e) = &result else {
+            return result;
+        };
+        let (rank, code) = (self.context.rank, e.exit_code());
+        if self.context.size == 1 || self.context.all_stopped(ERROR_GRACE) {
+            if rank != 0 {
+                drop(self); // MPI_Finalize
+                std::process::exit(0);
             }
+            return result;
         }
-        result
+        eprintln!("fexdem couple (MPI rank {rank}): {e}");
+        self.context.abort(code)
     }
 }
+
+/// How long a rank that stopped with an error waits for the others before
+/// it aborts the job.
+const ERROR_GRACE: std::time::Duration = std::time::Duration::from_secs(30);
 
 /// Where the RVE Gauss points are and what the ranks know of them.
 struct Pool {
