@@ -318,7 +318,7 @@ impl Session {
     }
 
     /// End the run. `Ok` finalises MPI normally. After an error, the ranks
-    /// wait up to [`ERROR_GRACE`] for each other (a non-blocking barrier):
+    /// wait up to `ERROR_GRACE` (30 s) for each other (a non-blocking barrier):
     /// when all of them stopped (an error every rank saw, e.g. a step that
     /// failed after its cuts, or bad input), rank 0 returns the error (the
     /// caller prints it, exit code as in a threaded run, which the launcher
