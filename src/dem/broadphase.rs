@@ -52,6 +52,17 @@ pub struct NeighbourList {
     pub skin: f64,
     /// Number of builds so far (for reports).
     pub builds: u64,
+    /// The list indexed by particle (rebuilt with it, not serialised):
+    /// the pairs in which particle m is the first body are
+    /// `first_pair[m]..first_pair[m + 1]` (the list is sorted by i), those
+    /// in which it is the second body are
+    /// `second_pairs[second_start[m]..second_start[m + 1]]`, ascending.
+    #[serde(skip)]
+    first_pair: Vec<u32>,
+    #[serde(skip)]
+    second_start: Vec<u32>,
+    #[serde(skip)]
+    second_pairs: Vec<u32>,
 }
 
 /// Particles per parallel task when building.
@@ -116,6 +127,7 @@ impl NeighbourList {
         self.reference_position.clear();
         self.reference_position.extend_from_slice(position);
         self.reference_cell = None;
+        self.first_pair.clear();
         self.builds += 1;
     }
 
@@ -198,12 +210,59 @@ impl NeighbourList {
         self.reference_position.extend_from_slice(position);
         self.reference_cell = Some(cell.clone());
         self.reference_cutoff = cutoff;
+        self.first_pair.clear();
         self.builds += 1;
         Ok(())
     }
 
     pub fn len(&self) -> usize {
         self.pair_i.len()
+    }
+
+    /// Index the list by particle for `n` particles (a counting sort of
+    /// the pairs by their second body), unless the index is current.
+    pub fn index_by_particle(&mut self, n: usize) {
+        let pairs = self.pair_i.len();
+        let current = self.first_pair.len() == n + 1
+            && self.first_pair[n] as usize == pairs
+            && self.second_pairs.len() == pairs;
+        if current {
+            return;
+        }
+        self.first_pair.clear();
+        self.first_pair.resize(n + 1, 0);
+        self.second_start.clear();
+        self.second_start.resize(n + 1, 0);
+        for (&i, &j) in self.pair_i.iter().zip(&self.pair_j) {
+            self.first_pair[i as usize + 1] += 1;
+            self.second_start[j as usize + 1] += 1;
+        }
+        for m in 0..n {
+            self.first_pair[m + 1] += self.first_pair[m];
+            self.second_start[m + 1] += self.second_start[m];
+        }
+        // Filling in list order keeps every particle's pairs ascending.
+        let mut next = self.second_start.clone();
+        self.second_pairs.clear();
+        self.second_pairs.resize(pairs, 0);
+        for (k, &j) in self.pair_j.iter().enumerate() {
+            self.second_pairs[next[j as usize] as usize] = k as u32;
+            next[j as usize] += 1;
+        }
+    }
+
+    /// The pairs (list indices) in which particle m is the first body
+    /// (needs [`Self::index_by_particle`]).
+    #[inline]
+    pub fn pairs_as_first(&self, m: usize) -> std::ops::Range<usize> {
+        self.first_pair[m] as usize..self.first_pair[m + 1] as usize
+    }
+
+    /// The pairs (list indices, ascending) in which particle m is the
+    /// second body (needs [`Self::index_by_particle`]).
+    #[inline]
+    pub fn pairs_as_second(&self, m: usize) -> &[u32] {
+        &self.second_pairs[self.second_start[m] as usize..self.second_start[m + 1] as usize]
     }
 
     pub fn is_empty(&self) -> bool {

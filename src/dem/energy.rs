@@ -312,13 +312,14 @@ fn contact_sums(
         .filter(|(_, r)| r.overlap > 0.0)
         .map(|(slot, r)| {
             let (i, w) = (slot / n_walls, slot % n_walls);
+            let e = &system.wall_energy[slot];
             let arm = r.point - system.particles.position[i];
             let wall_velocity = audit.wall_velocity_now(system, w);
             let relative = wall_velocity - point_velocity(system, i, &arm);
             ContactSums {
-                elastic: r.elastic_energy,
-                friction_work: r.friction_work,
-                damping_power: r.damping_force.dot(&relative),
+                elastic: e.elastic_energy,
+                friction_work: e.friction_work,
+                damping_power: e.damping_force.dot(&relative),
                 cell_power: 0.0,
             }
         })
@@ -346,10 +347,11 @@ fn pair_sums(system: &DemSystem, k: usize) -> ContactSums {
         relative += affine;
         cell_power = r.force.dot(&affine);
     }
+    let e = &system.contacts.energy[k];
     ContactSums {
-        elastic: r.elastic_energy,
-        friction_work: r.friction_work,
-        damping_power: r.damping_force.dot(&relative),
+        elastic: e.elastic_energy,
+        friction_work: e.friction_work,
+        damping_power: e.damping_force.dot(&relative),
         cell_power,
     }
 }

@@ -252,9 +252,49 @@ fn turn_orientations(particles: &mut Particles, dt: f64) {
         .for_each(|(q, w)| {
             let turn = w * dt;
             if turn.norm_squared() > 0.0 {
-                *q = UnitQuaternion::new_normalize(
-                    (UnitQuaternion::from_scaled_axis(turn) * *q).into_inner(),
-                );
+                *q = UnitQuaternion::new_normalize((rotation_of(&turn) * *q).into_inner());
             }
         });
+}
+
+/// The unit quaternion of the rotation vector θ (rad):
+/// `(cos(|θ|/2), sin(|θ|/2) θ/|θ|)`. A DEM step turns a particle by
+/// |θ| ≲ 1e-4, where the series `cos x = 1 − x²/2 + x⁴/24`,
+/// `sin x / x = 1 − x²/6 + x⁴/120` (x = |θ|/2) are exact to round-off
+/// (the next terms are below 3e-18 for |θ| < 1e-2) and cost no sin/cos.
+#[inline]
+pub fn rotation_of(theta: &Vector3<f64>) -> UnitQuaternion<f64> {
+    let angle_squared = theta.norm_squared();
+    if angle_squared >= 1e-4 {
+        return UnitQuaternion::from_scaled_axis(*theta);
+    }
+    let x2 = 0.25 * angle_squared;
+    let cos_half = 1.0 - x2 / 2.0 + x2 * x2 / 24.0;
+    let sin_half_over_half = 1.0 - x2 / 6.0 + x2 * x2 / 120.0;
+    let v = theta * (0.5 * sin_half_over_half);
+    UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(cos_half, v.x, v.y, v.z))
+}
+
+#[cfg(test)]
+mod rotation_tests {
+    use super::*;
+
+    /// The series quaternion equals the exact exponential map to round-off
+    /// over the range it is used for (|θ| < 1e-2), and beyond it the exact
+    /// map is used.
+    #[test]
+    fn series_rotation_matches_the_exponential_map() {
+        for &angle in &[1e-12, 1e-8, 1e-5, 1e-4, 3e-3, 9.9e-3, 1e-2, 0.3, 2.0] {
+            let axis = Vector3::new(0.3, -0.8, 0.52).normalize();
+            let theta = axis * angle;
+            let exact = UnitQuaternion::from_scaled_axis(theta);
+            let series = rotation_of(&theta);
+            let difference = (exact.into_inner() - series.into_inner()).norm();
+            assert!(
+                difference < 4e-16,
+                "|θ| = {angle}: difference {difference:e}"
+            );
+            assert!((series.into_inner().norm() - 1.0).abs() < 4e-16);
+        }
+    }
 }

@@ -23,9 +23,10 @@ use super::boundary::load::AppliedLoad;
 use super::boundary::periodic::PeriodicCell;
 use super::boundary::wall::{Wall, WallMotion};
 use super::broadphase::NeighbourList;
+use super::contact::body::{effective_mass, refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::sphere::sphere_sphere;
-use super::contact::{PairContacts, PairResult};
+use super::contact::{ContactEnergy, PairContacts, PairResult};
 use super::ellipsoid::{
     ellipsoid_contact, ellipsoid_plane_contact, may_touch, ContactResult, EllipsoidPose,
 };
@@ -73,6 +74,18 @@ pub struct DemSystem {
     pub wall_history: Vec<Vector3<f64>>,
     /// Particle–wall results of this step, `[i * n_walls + w]`.
     pub wall_results: Vec<PairResult>,
+    /// Particle–wall energy terms of this step (energy audit only), same slots.
+    #[serde(skip)]
+    pub wall_energy: Vec<ContactEnergy>,
+    /// Bit w of particle i set while wall slot `i * n_walls + w` touches.
+    #[serde(skip)]
+    pub wall_touching: Vec<u64>,
+    /// The particles packed for the pair loop, refreshed every evaluation.
+    #[serde(skip)]
+    pub bodies: Vec<ContactBody>,
+    /// Reused buffers of the force gather.
+    #[serde(skip)]
+    pub gather_scratch: GatherScratch,
     /// The kick of the current step is done and its drift is still due.
     pub drift_pending: bool,
     /// Box outside which a particle has "left the domain" (m).
@@ -104,6 +117,7 @@ impl DemSystem {
         let slots = n * self.walls.len();
         self.wall_history = vec![Vector3::zeros(); slots];
         self.wall_results = vec![PairResult::default(); slots];
+        self.wall_touching = vec![0; n];
         for i in 0..n {
             if self.particles.fixed[i] {
                 self.particles.velocity[i] = Vector3::zeros();
@@ -387,7 +401,8 @@ impl DemSystem {
     /// narrow-phase failure stops the run naming the pair (the first failing
     /// pair in list order, whatever the thread count).
     fn pair_forces(&mut self) -> Result<()> {
-        let p = &self.particles;
+        refresh_bodies(&self.particles, &mut self.bodies);
+        let bodies = &self.bodies;
         let poses = &self.poses;
         let n_materials = self.materials.len();
         let laws = &self.pair_laws;
@@ -395,33 +410,38 @@ impl DemSystem {
         let (pi, pj) = (&self.neighbours.pair_i, &self.neighbours.pair_j);
         let shifts = &self.neighbours.pair_shift;
         let cell = self.periodic.as_ref();
-        if self.contacts.warm_normal.len() != self.contacts.history.len() {
-            self.contacts.warm_normal = vec![Vector3::zeros(); self.contacts.history.len()];
+        let pairs = self.contacts.history.len();
+        if self.contacts.warm_normal.len() != pairs {
+            self.contacts.warm_normal = vec![Vector3::zeros(); pairs];
         }
+        if self.contacts.energy.len() != pairs {
+            self.contacts.energy = vec![ContactEnergy::default(); pairs];
+        }
+        let record_energy = !self.energy.disabled;
         let failure = self
             .contacts
             .history
             .par_chunks_mut(PAIR_CHUNK)
             .zip(self.contacts.warm_normal.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.contacts.energy.par_chunks_mut(PAIR_CHUNK))
             .enumerate()
-            .filter_map(|(c, ((history, warm), result))| {
+            .filter_map(|(c, (((history, warm), result), energy))| {
                 let base = c * PAIR_CHUNK;
                 for k in 0..history.len() {
                     let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
+                    let (a, b) = (&bodies[i], &bodies[j]);
                     // Periodic: j's image `x_j + h n` and the branch to it.
-                    let image = cell.map(|c| {
-                        let offset = c.image_offset(&shifts[base + k]);
-                        (offset, p.position[j] + offset - p.position[i])
-                    });
-                    let geometry = if p.is_sphere(i) && p.is_sphere(j) {
-                        match image {
-                            Some((_, branch)) => sphere_pair_branch(p, i, j, branch),
-                            None => sphere_pair(p, i, j),
-                        }
+                    let offset = cell.map(|c| c.image_offset(&shifts[base + k]));
+                    let branch = match offset {
+                        Some(offset) => b.position + offset - a.position,
+                        None => b.position - a.position,
+                    };
+                    let geometry = if a.sphere && b.sphere {
+                        sphere_pair(a, b, branch)
                     } else {
                         let mut pose_j = poses[j];
-                        if let Some((offset, _)) = image {
+                        if let Some(offset) = offset {
                             pose_j.center += offset;
                         }
                         match ellipsoid_pair(&poses[i], &pose_j, &warm[k]) {
@@ -430,21 +450,23 @@ impl DemSystem {
                         }
                     };
                     let Some(g) = geometry else {
-                        history[k] = Vector3::zeros();
-                        warm[k] = Vector3::zeros();
-                        result[k] = PairResult::default();
+                        // Most listed pairs are skin pairs that stay apart:
+                        // clear their slots once, not every step.
+                        if result[k].overlap != 0.0 || history[k] != Vector3::zeros() {
+                            history[k] = Vector3::zeros();
+                            warm[k] = Vector3::zeros();
+                            result[k] = PairResult::default();
+                        }
                         continue;
                     };
                     let (arm_i, arm_j) = (g.arm_i, g.arm_j);
-                    let velocity_i = p.velocity[i] + p.angular_velocity[i].cross(&arm_i);
-                    let velocity_j = p.velocity[j] + p.angular_velocity[j].cross(&arm_j);
-                    let mass_effective = effective_mass(p, i, j);
+                    let velocity_i = a.velocity + a.angular_velocity.cross(&arm_i);
+                    let velocity_j = b.velocity + b.angular_velocity.cross(&arm_j);
+                    let mass_effective = effective_mass(a, b);
                     // Periodic: fluctuating velocities plus the affine L l.
-                    let relative_velocity = match (cell, image) {
-                        (Some(c), Some((_, branch))) => {
-                            velocity_j - velocity_i + c.velocity_gradient * branch
-                        }
-                        _ => velocity_j - velocity_i,
+                    let relative_velocity = match cell {
+                        Some(c) => velocity_j - velocity_i + c.velocity_gradient * branch,
+                        None => velocity_j - velocity_i,
                     };
                     let kinematics = ContactKinematics {
                         overlap: g.overlap,
@@ -454,7 +476,7 @@ impl DemSystem {
                         mass_effective,
                         previous_overlap: result[k].overlap,
                     };
-                    let law = &laws[p.material[i] * n_materials + p.material[j]];
+                    let law = &laws[a.material as usize * n_materials + b.material as usize];
                     let f = hertz_mindlin(&kinematics, law, &mut history[k], dt);
                     warm[k] = if g.from_narrow_phase {
                         g.normal
@@ -472,10 +494,10 @@ impl DemSystem {
                         mass_effective,
                         point: g.point,
                         normal: g.normal,
-                        damping_force: f.damping_force,
-                        elastic_energy: f.elastic_energy,
-                        friction_work: f.friction_work,
                     };
+                    if record_energy {
+                        energy[k] = f.energy();
+                    }
                 }
                 None
             })
@@ -489,11 +511,21 @@ impl DemSystem {
         }
     }
 
-    /// Particle–wall contacts, in parallel over particles.
+    /// Particle–wall contacts, in parallel over particles. `wall_touching`
+    /// has bit w of particle i set while the slot `i * n_walls + w` holds a
+    /// contact, so a slot is cleared once, when its contact ends, and the
+    /// gather visits only touching slots.
     fn wall_forces(&mut self) {
         let n_walls = self.walls.len();
         if n_walls == 0 {
             return;
+        }
+        let n = self.particles.len();
+        if self.wall_touching.len() != n {
+            self.wall_touching = touching_masks(&self.wall_results, n, n_walls);
+        }
+        if self.wall_energy.len() != self.wall_results.len() {
+            self.wall_energy = vec![ContactEnergy::default(); self.wall_results.len()];
         }
         let p = &self.particles;
         let poses = &self.poses;
@@ -501,11 +533,15 @@ impl DemSystem {
         let n_materials = self.materials.len();
         let laws = &self.wall_laws;
         let dt = self.dt;
+        let record_energy = !self.energy.disabled;
         self.wall_history
             .par_chunks_mut(n_walls)
             .zip(self.wall_results.par_chunks_mut(n_walls))
+            .zip(self.wall_energy.par_chunks_mut(n_walls))
+            .zip(self.wall_touching.par_iter_mut())
             .enumerate()
-            .for_each(|(i, (history, result))| {
+            .for_each(|(i, (((history, result), energy), touching))| {
+                let mut mask = 0u64;
                 for (w, wall) in walls.iter().enumerate() {
                     let geometry = if p.is_sphere(i) {
                         sphere_wall(p, i, wall)
@@ -513,10 +549,13 @@ impl DemSystem {
                         ellipsoid_wall(&poses[i], wall)
                     };
                     let Some((overlap, point, arm, radius_effective)) = geometry else {
-                        history[w] = Vector3::zeros();
-                        result[w] = PairResult::default();
+                        if *touching & wall_bit(w) != 0 {
+                            history[w] = Vector3::zeros();
+                            result[w] = PairResult::default();
+                        }
                         continue;
                     };
+                    mask |= wall_bit(w);
                     // Body A = particle, body B = wall; normal from A to B.
                     let n = -wall.normal;
                     let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
@@ -541,92 +580,182 @@ impl DemSystem {
                         mass_effective: p.mass[i],
                         point,
                         normal: n,
-                        damping_force: f.damping_force,
-                        elastic_energy: f.elastic_energy,
-                        friction_work: f.friction_work,
                     };
+                    if record_energy {
+                        energy[w] = f.energy();
+                    }
                 }
+                *touching = mask;
             });
     }
 
-    /// Add pair, wall and load results to the particles in a fixed order,
-    /// and check overlaps and the stable time step on the way.
+    /// Gather the pair, wall and load results onto the particles, and
+    /// check overlaps and the stable time step on the way.
+    ///
+    /// In parallel over chunks of particles, each particle summing its own
+    /// contacts in list order (pairs where it is the second body, then
+    /// those where it is the first, then its walls): the same additions in
+    /// the same order as a serial scatter over the list, so the forces do
+    /// not depend on the thread count. The wall resultants are summed per
+    /// chunk of [`GATHER_CHUNK`] particles and then over the chunks in
+    /// order (fixed chunks: the same sums for any thread count).
     fn accumulate(&mut self) -> Result<()> {
-        let p = &mut self.particles;
-        for f in p.force.iter_mut() {
-            *f = Vector3::zeros();
-        }
-        for t in p.torque.iter_mut() {
-            *t = Vector3::zeros();
-        }
-        let mut stiffest: Option<(f64, String, f64, f64)> = None;
-        let mut note_stiffness = |r: &PairResult, what: &dyn Fn() -> String| {
-            let ratio = r.normal_stiffness / r.mass_effective;
-            if stiffest.as_ref().is_none_or(|s| ratio > s.0) {
-                stiffest = Some((ratio, what(), r.overlap, r.normal_stiffness));
-            }
-        };
-        for (k, r) in self.contacts.result.iter().enumerate() {
-            if r.overlap <= 0.0 {
-                continue;
-            }
-            let (i, j) = (
-                self.neighbours.pair_i[k] as usize,
-                self.neighbours.pair_j[k] as usize,
-            );
-            let smaller = p.semi_axes[i].min().min(p.semi_axes[j].min());
-            if r.overlap > MAX_OVERLAP_RATIO * smaller {
-                return Err(FexdemError::Simulation(format!(
-                    "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
-                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smaller
-                )));
-            }
-            note_stiffness(r, &|| format!("particles {i} and {j}"));
-            p.force[i] += r.force;
-            p.force[j] -= r.force;
-            p.torque[i] += r.torque_i;
-            p.torque[j] += r.torque_j;
-        }
+        let n = self.particles.len();
         let n_walls = self.walls.len();
-        for wall in &mut self.walls {
-            wall.force = Vector3::zeros();
-            wall.stiffness = 0.0;
-            wall.contacts = 0;
-        }
-        for (slot, r) in self.wall_results.iter().enumerate() {
-            if r.overlap <= 0.0 {
-                continue;
-            }
-            let (i, w) = (slot / n_walls, slot % n_walls);
-            let smallest = p.semi_axes[i].min();
-            if r.overlap > MAX_OVERLAP_RATIO * smallest {
-                return Err(FexdemError::Simulation(format!(
-                    "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
-                    self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smallest
-                )));
-            }
-            note_stiffness(r, &|| format!("particle {i} and wall {w}"));
-            p.force[i] += r.force;
-            p.torque[i] += r.torque_i;
-            let wall = &mut self.walls[w];
-            wall.force -= r.force;
-            wall.stiffness += r.normal_stiffness;
-            wall.contacts += 1;
-        }
+        self.neighbours.index_by_particle(n);
+        let n_chunks = n.div_ceil(GATHER_CHUNK);
+        let scratch = &mut self.gather_scratch;
+        scratch.chunks.clear();
+        scratch.chunks.resize(n_chunks, GatherSummary::default());
+        scratch.walls.clear();
+        scratch
+            .walls
+            .resize(n_chunks * n_walls.max(1), WallSums::default());
+        let neighbours = &self.neighbours;
+        let results = &self.contacts.result;
+        let wall_results = &self.wall_results;
+        let wall_touching = &self.wall_touching;
+        let p = &mut self.particles;
+        let semi_axes = &p.semi_axes;
+        p.force
+            .par_chunks_mut(GATHER_CHUNK)
+            .zip(p.torque.par_chunks_mut(GATHER_CHUNK))
+            .zip(scratch.chunks.par_iter_mut())
+            .zip(scratch.walls.par_chunks_mut(n_walls.max(1)))
+            .enumerate()
+            .for_each(|(c, (((force, torque), summary), wall_sums))| {
+                for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+                    let m = c * GATHER_CHUNK + offset;
+                    let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
+                    for &k in neighbours.pairs_as_second(m) {
+                        let r = &results[k as usize];
+                        if r.overlap > 0.0 {
+                            sum_f -= r.force;
+                            sum_t += r.torque_j;
+                        }
+                    }
+                    for k in neighbours.pairs_as_first(m) {
+                        let r = &results[k];
+                        if r.overlap <= 0.0 {
+                            continue;
+                        }
+                        let j = neighbours.pair_j[k] as usize;
+                        let smaller = semi_axes[m].min().min(semi_axes[j].min());
+                        if r.overlap > MAX_OVERLAP_RATIO * smaller
+                            && summary.excessive_pair.is_none()
+                        {
+                            summary.excessive_pair = Some(k);
+                        }
+                        summary.note_pair(r, k);
+                        sum_f += r.force;
+                        sum_t += r.torque_i;
+                    }
+                    let touching = wall_touching.get(m).copied().unwrap_or(0);
+                    for (w, sums) in wall_sums.iter_mut().enumerate().take(n_walls) {
+                        if touching & wall_bit(w) == 0 {
+                            continue;
+                        }
+                        let slot = m * n_walls + w;
+                        let r = &wall_results[slot];
+                        if r.overlap <= 0.0 {
+                            continue;
+                        }
+                        if r.overlap > MAX_OVERLAP_RATIO * semi_axes[m].min()
+                            && summary.excessive_wall.is_none()
+                        {
+                            summary.excessive_wall = Some(slot);
+                        }
+                        summary.note_wall(r, slot);
+                        sum_f += r.force;
+                        sum_t += r.torque_i;
+                        sums.force -= r.force;
+                        sums.stiffness += r.normal_stiffness;
+                        sums.contacts += 1;
+                    }
+                    *f = sum_f;
+                    *t = sum_t;
+                }
+            });
         for load in &self.loads {
             p.force[load.particle] += load.force;
             p.torque[load.particle] += load.torque();
         }
-        if let Some((ratio, who, overlap, stiffness)) = stiffest {
-            let critical = 2.0 / ratio.sqrt();
-            if !self.force_dt && self.dt > CRITICAL_STEP_FRACTION * critical {
-                return Err(FexdemError::Simulation(format!(
-                    "step {}: the contact between {who} (overlap {overlap:.3e} m, Hertz stiffness k_n = {stiffness:.3e} N/m) has the critical central-difference step 2 sqrt(m*/k_n) = {critical:.3e} s; dt = {:.3e} s exceeds {CRITICAL_STEP_FRACTION} x that. Reduce [run] dt or set force_dt = true",
-                    self.step, self.dt
-                )));
+        for (w, wall) in self.walls.iter_mut().enumerate() {
+            wall.force = Vector3::zeros();
+            wall.stiffness = 0.0;
+            wall.contacts = 0;
+            for c in 0..n_chunks {
+                let sums = &scratch.walls[c * n_walls + w];
+                wall.force += sums.force;
+                wall.stiffness += sums.stiffness;
+                wall.contacts += sums.contacts;
             }
         }
-        Ok(())
+        let summary = scratch
+            .chunks
+            .iter()
+            .fold(GatherSummary::default(), |a, b| a.then(b));
+        self.check_gathered(&summary)
+    }
+
+    /// The overlap guard and the stable-step check on what the gather found.
+    fn check_gathered(&self, summary: &GatherSummary) -> Result<()> {
+        let p = &self.particles;
+        let pair = |k: usize| {
+            (
+                self.neighbours.pair_i[k] as usize,
+                self.neighbours.pair_j[k] as usize,
+            )
+        };
+        let n_walls = self.walls.len();
+        if let Some(k) = summary.excessive_pair {
+            let (i, j) = pair(k);
+            let r = &self.contacts.result[k];
+            let smaller = p.semi_axes[i].min().min(p.semi_axes[j].min());
+            return Err(FexdemError::Simulation(format!(
+                "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
+                self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smaller
+            )));
+        }
+        if let Some(slot) = summary.excessive_wall {
+            let (i, w) = (slot / n_walls, slot % n_walls);
+            let smallest = p.semi_axes[i].min();
+            return Err(FexdemError::Simulation(format!(
+                "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
+                self.step, self.wall_results[slot].overlap, MAX_OVERLAP_RATIO * 100.0, smallest
+            )));
+        }
+        // Pairs first: a wall contact is the stiffest only when strictly stiffer.
+        let stiffest = match (summary.stiffest_pair, summary.stiffest_wall) {
+            (Some(a), Some(b)) if b.0 > a.0 => Some((b, false)),
+            (Some(a), _) => Some((a, true)),
+            (None, Some(b)) => Some((b, false)),
+            (None, None) => None,
+        };
+        let Some(((ratio, index), is_pair)) = stiffest else {
+            return Ok(());
+        };
+        let critical = 2.0 / ratio.sqrt();
+        if self.force_dt || self.dt <= CRITICAL_STEP_FRACTION * critical {
+            return Ok(());
+        }
+        let (who, r) = if is_pair {
+            let (i, j) = pair(index);
+            (
+                format!("particles {i} and {j}"),
+                &self.contacts.result[index],
+            )
+        } else {
+            let (i, w) = (index / n_walls, index % n_walls);
+            (
+                format!("particle {i} and wall {w}"),
+                &self.wall_results[index],
+            )
+        };
+        Err(FexdemError::Simulation(format!(
+            "step {}: the contact between {who} (overlap {:.3e} m, Hertz stiffness k_n = {:.3e} N/m) has the critical central-difference step 2 sqrt(m*/k_n) = {critical:.3e} s; dt = {:.3e} s exceeds {CRITICAL_STEP_FRACTION} x that. Reduce [run] dt or set force_dt = true",
+            self.step, r.overlap, r.normal_stiffness, self.dt
+        )))
     }
 
     /// NaN/Inf, particles outside the domain, energy blow-up.
@@ -778,6 +907,75 @@ impl DemSystem {
     }
 }
 
+/// Particles per parallel task of the force gather.
+const GATHER_CHUNK: usize = 1024;
+
+/// What the force gather of one chunk of particles found: the first
+/// contacts (in list / slot order) beyond the overlap guard, and the
+/// stiffest contacts by k_n / m* with their index (the first of equals).
+#[derive(Clone, Copy, Debug, Default)]
+struct GatherSummary {
+    excessive_pair: Option<usize>,
+    excessive_wall: Option<usize>,
+    stiffest_pair: Option<(f64, usize)>,
+    stiffest_wall: Option<(f64, usize)>,
+}
+
+impl GatherSummary {
+    fn note_pair(&mut self, r: &PairResult, k: usize) {
+        Self::note(&mut self.stiffest_pair, r, k);
+    }
+
+    fn note_wall(&mut self, r: &PairResult, slot: usize) {
+        Self::note(&mut self.stiffest_wall, r, slot);
+    }
+
+    fn note(best: &mut Option<(f64, usize)>, r: &PairResult, index: usize) {
+        let ratio = r.normal_stiffness / r.mass_effective;
+        if best.is_none_or(|b| ratio > b.0) {
+            *best = Some((ratio, index));
+        }
+    }
+
+    /// This summary followed by `later` (a chunk of higher particles).
+    fn then(self, later: &GatherSummary) -> GatherSummary {
+        let first = |a: Option<usize>, b: Option<usize>| match (a, b) {
+            (Some(x), Some(y)) => Some(x.min(y)),
+            (x, y) => x.or(y),
+        };
+        let stiffer = |a: Option<(f64, usize)>, b: Option<(f64, usize)>| match (a, b) {
+            (Some(x), Some(y)) => Some(if y.0 > x.0 || (y.0 == x.0 && y.1 < x.1) {
+                y
+            } else {
+                x
+            }),
+            (x, y) => x.or(y),
+        };
+        GatherSummary {
+            excessive_pair: first(self.excessive_pair, later.excessive_pair),
+            excessive_wall: first(self.excessive_wall, later.excessive_wall),
+            stiffest_pair: stiffer(self.stiffest_pair, later.stiffest_pair),
+            stiffest_wall: stiffer(self.stiffest_wall, later.stiffest_wall),
+        }
+    }
+}
+
+/// One chunk's share of a wall's resultant: force on the wall (N),
+/// summed contact stiffness (N/m) and number of contacts.
+#[derive(Clone, Copy, Debug, Default)]
+struct WallSums {
+    force: Vector3<f64>,
+    stiffness: f64,
+    contacts: usize,
+}
+
+/// Reused buffers of the force gather (one entry per chunk of particles).
+#[derive(Clone, Debug, Default)]
+pub struct GatherScratch {
+    chunks: Vec<GatherSummary>,
+    walls: Vec<WallSums>,
+}
+
 /// Contact geometry of one pair, whatever the shapes.
 #[derive(Clone, Copy, Debug)]
 struct PairGeometry {
@@ -796,33 +994,45 @@ struct PairGeometry {
 }
 
 /// The sphere fast path: exact overlap, normal i → j, point at the middle
-/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`.
+/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`;
+/// `branch = x_j − x_i` (through the periodic image of j when there is one).
 #[inline]
-fn sphere_pair(p: &Particles, i: usize, j: usize) -> Option<PairGeometry> {
-    sphere_pair_branch(p, i, j, p.position[j] - p.position[i])
-}
-
-/// [`sphere_pair`] with a given branch vector `x_j − x_i` (through the
-/// periodic image of j when there is one).
-#[inline]
-fn sphere_pair_branch(
-    p: &Particles,
-    i: usize,
-    j: usize,
-    branch: Vector3<f64>,
-) -> Option<PairGeometry> {
-    let (ri, rj) = (p.radius[i], p.radius[j]);
+fn sphere_pair(a: &ContactBody, b: &ContactBody, branch: Vector3<f64>) -> Option<PairGeometry> {
+    let (ri, rj) = (a.radius, b.radius);
     let g = sphere_sphere(branch, ri, rj)?;
     let arm_i = g.normal * (ri - 0.5 * g.overlap);
     Some(PairGeometry {
         overlap: g.overlap,
         normal: g.normal,
-        point: p.position[i] + arm_i,
+        point: a.position + arm_i,
         arm_i,
         arm_j: -g.normal * (rj - 0.5 * g.overlap),
         radius_effective: ri * rj / (ri + rj),
         from_narrow_phase: false,
     })
+}
+
+/// Bit of wall w in a particle's `wall_touching` mask; walls beyond the
+/// 64th share the last bit (their slots are then visited whenever one of
+/// them touches, which is merely slower).
+#[inline]
+fn wall_bit(w: usize) -> u64 {
+    1u64 << w.min(63)
+}
+
+/// The `wall_touching` masks of the slots in `results` (after a restart).
+fn touching_masks(results: &[PairResult], n: usize, n_walls: usize) -> Vec<u64> {
+    (0..n)
+        .map(|i| {
+            (0..n_walls)
+                .filter(|&w| {
+                    results
+                        .get(i * n_walls + w)
+                        .is_some_and(|r| r.overlap > 0.0)
+                })
+                .fold(0u64, |mask, w| mask | wall_bit(w))
+        })
+        .collect()
 }
 
 /// A pair with an ellipsoid: rejection test, then the narrow phase warm
@@ -877,16 +1087,6 @@ fn ellipsoid_wall(pose: &EllipsoidPose, wall: &Wall) -> Option<WallGeometry> {
             c.radius_effective,
         )
     })
-}
-
-/// m* of two particles; a fixed particle counts as infinitely heavy.
-#[inline]
-fn effective_mass(p: &Particles, i: usize, j: usize) -> f64 {
-    match (p.fixed[i], p.fixed[j]) {
-        (true, false) => p.mass[j],
-        (false, true) => p.mass[i],
-        _ => p.mass[i] * p.mass[j] / (p.mass[i] + p.mass[j]),
-    }
 }
 
 /// The coordinate axis a unit normal lies along, with its sign.
@@ -953,6 +1153,10 @@ impl DemSystem {
             contacts: PairContacts::default(),
             wall_history: Vec::new(),
             wall_results: Vec::new(),
+            wall_energy: Vec::new(),
+            wall_touching: Vec::new(),
+            bodies: Vec::new(),
+            gather_scratch: GatherScratch::default(),
             drift_pending: false,
             domain: (
                 lower - Vector3::repeat(margin),

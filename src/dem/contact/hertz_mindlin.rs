@@ -40,6 +40,7 @@
 //!   `tests/dem_conservation.rs` shows the impulse solution this way.
 
 use super::super::material::PairLaw;
+use super::ContactEnergy;
 use nalgebra::Vector3;
 
 /// Effective mass of the tangential (sliding–rolling) mode of a contact
@@ -101,9 +102,21 @@ pub struct ContactForce {
     pub friction_work: f64,
 }
 
+impl ContactForce {
+    /// The energy terms of this contact for the audit.
+    #[inline]
+    pub fn energy(&self) -> ContactEnergy {
+        ContactEnergy {
+            damping_force: self.damping_force,
+            elastic_energy: self.elastic_energy,
+            friction_work: self.friction_work,
+        }
+    }
+}
+
 /// Evaluate the law and advance the tangential spring force `spring` (N, on
 /// A, the contact's history) by `dt` (s).
-#[inline]
+#[inline(always)]
 pub fn hertz_mindlin(
     kin: &ContactKinematics,
     law: &PairLaw,

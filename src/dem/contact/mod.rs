@@ -3,9 +3,15 @@
 //! [`PairContacts`] holds, for every candidate pair of the neighbour list
 //! (same order), the tangential history and this step's results. The force
 //! loop runs in parallel over pairs, each pair writing only its own slots;
-//! the results are then added to the particles in pair order, so the sums
-//! are the same for any thread count.
+//! the results are then gathered by each particle in pair order (see
+//! `NeighbourList::pairs_of`), so the sums are the same for any thread count.
+//!
+//! Layout: [`PairResult`] holds what the step and the stress need (96
+//! bytes per pair); the energy terms of the audit live in a separate
+//! [`ContactEnergy`] array, written only while the audit is on, so a run
+//! without it does not stream them through memory every step.
 
+pub mod body;
 pub mod hertz_mindlin;
 pub mod sphere;
 
@@ -38,6 +44,12 @@ pub struct PairResult {
     /// Unit contact normal from the first body to the second (for a wall
     /// contact: from the particle into the wall, `-wall.normal`).
     pub normal: Vector3<f64>,
+}
+
+/// The energy terms of one contact this step, for the energy audit
+/// (`dem::energy`); written only while the audit is on.
+#[derive(Clone, Copy, Debug, Default, serde::Serialize, serde::Deserialize)]
+pub struct ContactEnergy {
     /// Viscous part of `force` (N, on the first body), see `ContactForce`.
     pub damping_force: Vector3<f64>,
     /// Elastic energy stored in the contact (J).
@@ -57,16 +69,24 @@ pub struct PairContacts {
     pub warm_normal: Vec<Vector3<f64>>,
     /// This step's results.
     pub result: Vec<PairResult>,
+    /// This step's energy terms (same length as `result`; current only
+    /// while the energy audit is on, and only for touching pairs).
+    #[serde(skip)]
+    pub energy: Vec<ContactEnergy>,
 }
 
 impl PairContacts {
-    /// Carry the tangential history and warm-start normal of `old` pairs over to the pairs of the
-    /// freshly built list `new` by a merge of the two (i, j)-sorted lists.
+    /// Carry the tangential history, warm-start normal and last result of
+    /// `old` pairs over to the pairs of the freshly built list `new` by a
+    /// merge of the two (i, j)-sorted lists (the last result keeps the
+    /// previous overlap, which the energy audit's k_t needs, across builds).
     pub fn rebuild(&mut self, old: (&[u32], &[u32]), new: &NeighbourList) {
         let (old_i, old_j) = old;
         let mut history = vec![Vector3::zeros(); new.len()];
         let mut warm_normal = vec![Vector3::zeros(); new.len()];
+        let mut result = vec![PairResult::default(); new.len()];
         let has_warm = self.warm_normal.len() == self.history.len();
+        let has_result = self.result.len() == self.history.len();
         let mut k_old = 0;
         for (k, (&i, &j)) in new.pair_i.iter().zip(&new.pair_j).enumerate() {
             while k_old < old_i.len() && (old_i[k_old], old_j[k_old]) < (i, j) {
@@ -77,12 +97,16 @@ impl PairContacts {
                 if has_warm {
                     warm_normal[k] = self.warm_normal[k_old];
                 }
+                if has_result {
+                    result[k] = self.result[k_old];
+                }
             }
         }
         self.history = history;
         self.warm_normal = warm_normal;
-        self.result.clear();
-        self.result.resize(new.len(), PairResult::default());
+        self.result = result;
+        self.energy.clear();
+        self.energy.resize(new.len(), ContactEnergy::default());
     }
 
     /// Number of pairs currently touching.
