@@ -128,6 +128,7 @@ impl NeighbourList {
         self.reference_position.extend_from_slice(position);
         self.reference_cell = None;
         self.first_pair.clear();
+        self.index_by_particle(position.len());
         self.builds += 1;
     }
 
@@ -211,6 +212,7 @@ impl NeighbourList {
         self.reference_cell = Some(cell.clone());
         self.reference_cutoff = cutoff;
         self.first_pair.clear();
+        self.index_by_particle(position.len());
         self.builds += 1;
         Ok(())
     }
@@ -219,14 +221,28 @@ impl NeighbourList {
         self.pair_i.len()
     }
 
+    /// Forget all pairs (and the particle index).
+    pub fn clear_pairs(&mut self) {
+        self.pair_i.clear();
+        self.pair_j.clear();
+        self.pair_shift.clear();
+        self.first_pair.clear();
+        self.second_start.clear();
+        self.second_pairs.clear();
+    }
+
+    /// True when the particle index matches this list for `n` particles.
+    pub fn is_indexed(&self, n: usize) -> bool {
+        self.first_pair.len() == n + 1
+            && self.first_pair[n] as usize == self.pair_i.len()
+            && self.second_pairs.len() == self.pair_i.len()
+    }
+
     /// Index the list by particle for `n` particles (a counting sort of
     /// the pairs by their second body), unless the index is current.
     pub fn index_by_particle(&mut self, n: usize) {
         let pairs = self.pair_i.len();
-        let current = self.first_pair.len() == n + 1
-            && self.first_pair[n] as usize == pairs
-            && self.second_pairs.len() == pairs;
-        if current {
+        if self.is_indexed(n) {
             return;
         }
         self.first_pair.clear();

@@ -41,9 +41,13 @@
 //! moving down. The narrow phase was exact throughout (normals turned
 //! ≲ 1e-3 rad per step, overlaps far inside its validity range).
 
+use super::broadphase::NeighbourList;
+use super::contact::PairResult;
+use super::material::PairLaw;
 use super::system::DemSystem;
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 /// Largest `A_p + 2 B_p` of a particle (see the module doc; the scheme is
 /// unstable beyond 4).
@@ -98,51 +102,68 @@ fn normal_mobility(system: &DemSystem, i: usize, arm: &Vector3<f64>, normal: &Ve
 /// Stability sums of every particle from this step's contact results
 /// (fixed particles get zero).
 pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
-    let p = &system.particles;
-    let n_materials = system.materials.len();
-    let mut sums = vec![StabilitySums::default(); p.len()];
-    let mut add = |i: usize, k: f64, c: f64, arm: &Vector3<f64>, normal: &Vector3<f64>| {
-        if p.fixed[i] {
-            return;
-        }
-        let w = normal_mobility(system, i, arm, normal);
-        let s = &mut sums[i];
-        s.stiffness += k * w;
-        s.damping += c * w;
-        s.contacts += 1;
+    let n = system.particles.len();
+    let reindexed;
+    let neighbours = if system.neighbours.is_indexed(n) {
+        &system.neighbours
+    } else {
+        let mut list = system.neighbours.clone();
+        list.index_by_particle(n);
+        reindexed = list;
+        &reindexed
     };
-    for (k, r) in system.contacts.result.iter().enumerate() {
-        if r.overlap <= 0.0 {
-            continue;
-        }
-        let (i, j) = (
-            system.neighbours.pair_i[k] as usize,
-            system.neighbours.pair_j[k] as usize,
-        );
-        let law = &system.pair_laws[p.material[i] * n_materials + p.material[j]];
+    (0..n)
+        .into_par_iter()
+        .map(|m| particle_sums(system, neighbours, m))
+        .collect()
+}
+
+/// The sums of particle m, its contacts taken in list order (pairs where
+/// it is the second body, then the first, then its walls: the order of a
+/// serial pass over the list, so the same for any thread count).
+fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> StabilitySums {
+    let p = &system.particles;
+    let mut sums = StabilitySums::default();
+    if p.fixed[m] {
+        return sums;
+    }
+    let n_materials = system.materials.len();
+    let mut add = |law: &PairLaw, r: &PairResult, arm: &Vector3<f64>| {
         let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
-        // the arm of j runs from its image x_i + branch (x_j itself
-        // without a periodic cell) to the contact point
-        let arm_i = r.point - p.position[i];
-        let arm_j = arm_i - system.branch_vector(k);
-        add(i, r.normal_stiffness, c, &arm_i, &r.normal);
-        add(j, r.normal_stiffness, c, &arm_j, &r.normal);
+        let w = normal_mobility(system, m, arm, &r.normal);
+        sums.stiffness += r.normal_stiffness * w;
+        sums.damping += c * w;
+        sums.contacts += 1;
+    };
+    let pair_law = |k: usize| {
+        let (i, j) = (neighbours.pair_i[k] as usize, neighbours.pair_j[k] as usize);
+        &system.pair_laws[p.material[i] * n_materials + p.material[j]]
+    };
+    let results = &system.contacts.result;
+    for &k in neighbours.pairs_as_second(m) {
+        let k = k as usize;
+        let r = &results[k];
+        if r.overlap > 0.0 {
+            // the arm of j runs from its image x_i + branch (x_j itself
+            // without a periodic cell) to the contact point
+            let i = neighbours.pair_i[k] as usize;
+            let arm = r.point - p.position[i] - system.branch_vector(k);
+            add(pair_law(k), r, &arm);
+        }
+    }
+    for k in neighbours.pairs_as_first(m) {
+        let r = &results[k];
+        if r.overlap > 0.0 {
+            add(pair_law(k), r, &(r.point - p.position[m]));
+        }
     }
     let n_walls = system.walls.len();
-    for (slot, r) in system.wall_results.iter().enumerate() {
-        if r.overlap <= 0.0 {
-            continue;
+    for w in 0..n_walls {
+        let r = &system.wall_results[m * n_walls + w];
+        if r.overlap > 0.0 {
+            let law = &system.wall_laws[w * n_materials + p.material[m]];
+            add(law, r, &(r.point - p.position[m]));
         }
-        let (i, w) = (slot / n_walls, slot % n_walls);
-        let law = &system.wall_laws[w * n_materials + p.material[i]];
-        let c = 2.0 * law.normal_damping_ratio * (r.mass_effective * r.normal_stiffness).sqrt();
-        add(
-            i,
-            r.normal_stiffness,
-            c,
-            &(r.point - p.position[i]),
-            &r.normal,
-        );
     }
     sums
 }

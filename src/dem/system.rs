@@ -124,8 +124,7 @@ impl DemSystem {
                 self.particles.angular_velocity[i] = Vector3::zeros();
             }
         }
-        self.neighbours.pair_i.clear();
-        self.neighbours.pair_j.clear();
+        self.neighbours.clear_pairs();
         self.energy_budget = self.kinetic_energy();
         let disabled = self.energy.disabled;
         self.energy = EnergyAudit::default();
@@ -417,6 +416,7 @@ impl DemSystem {
         if self.contacts.energy.len() != pairs {
             self.contacts.energy = vec![ContactEnergy::default(); pairs];
         }
+        self.contacts.ensure_touching_flags();
         let record_energy = !self.energy.disabled;
         let failure = self
             .contacts
@@ -425,8 +425,9 @@ impl DemSystem {
             .zip(self.contacts.warm_normal.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.energy.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.contacts.touching.par_chunks_mut(PAIR_CHUNK))
             .enumerate()
-            .filter_map(|(c, (((history, warm), result), energy))| {
+            .filter_map(|(c, ((((history, warm), result), energy), touching))| {
                 let base = c * PAIR_CHUNK;
                 for k in 0..history.len() {
                     let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
@@ -452,10 +453,11 @@ impl DemSystem {
                     let Some(g) = geometry else {
                         // Most listed pairs are skin pairs that stay apart:
                         // clear their slots once, not every step.
-                        if result[k].overlap != 0.0 || history[k] != Vector3::zeros() {
+                        if touching[k] || history[k] != Vector3::zeros() {
                             history[k] = Vector3::zeros();
                             warm[k] = Vector3::zeros();
                             result[k] = PairResult::default();
+                            touching[k] = false;
                         }
                         continue;
                     };
@@ -495,6 +497,7 @@ impl DemSystem {
                         point: g.point,
                         normal: g.normal,
                     };
+                    touching[k] = true;
                     if record_energy {
                         energy[k] = f.energy();
                     }
@@ -535,57 +538,67 @@ impl DemSystem {
         let dt = self.dt;
         let record_energy = !self.energy.disabled;
         self.wall_history
-            .par_chunks_mut(n_walls)
-            .zip(self.wall_results.par_chunks_mut(n_walls))
-            .zip(self.wall_energy.par_chunks_mut(n_walls))
-            .zip(self.wall_touching.par_iter_mut())
+            .par_chunks_mut(WALL_CHUNK * n_walls)
+            .zip(self.wall_results.par_chunks_mut(WALL_CHUNK * n_walls))
+            .zip(self.wall_energy.par_chunks_mut(WALL_CHUNK * n_walls))
+            .zip(self.wall_touching.par_chunks_mut(WALL_CHUNK))
             .enumerate()
-            .for_each(|(i, (((history, result), energy), touching))| {
-                let mut mask = 0u64;
-                for (w, wall) in walls.iter().enumerate() {
-                    let geometry = if p.is_sphere(i) {
-                        sphere_wall(p, i, wall)
-                    } else {
-                        ellipsoid_wall(&poses[i], wall)
-                    };
-                    let Some((overlap, point, arm, radius_effective)) = geometry else {
-                        if *touching & wall_bit(w) != 0 {
-                            history[w] = Vector3::zeros();
-                            result[w] = PairResult::default();
+            .for_each(|(c, (((history, result), energy), touching))| {
+                for (offset, touching) in touching.iter_mut().enumerate() {
+                    let i = c * WALL_CHUNK + offset;
+                    let slots = offset * n_walls..(offset + 1) * n_walls;
+                    let (history, result, energy) = (
+                        &mut history[slots.clone()],
+                        &mut result[slots.clone()],
+                        &mut energy[slots],
+                    );
+                    let sphere = p.is_sphere(i);
+                    let mut mask = 0u64;
+                    for (w, wall) in walls.iter().enumerate() {
+                        let geometry = if sphere {
+                            sphere_wall(p, i, wall)
+                        } else {
+                            ellipsoid_wall(&poses[i], wall)
+                        };
+                        let Some((overlap, point, arm, radius_effective)) = geometry else {
+                            if *touching & wall_bit(w) != 0 {
+                                history[w] = Vector3::zeros();
+                                result[w] = PairResult::default();
+                            }
+                            continue;
+                        };
+                        mask |= wall_bit(w);
+                        // Body A = particle, body B = wall; normal from A to B.
+                        let n = -wall.normal;
+                        let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
+                        let kinematics = ContactKinematics {
+                            overlap,
+                            normal: n,
+                            relative_velocity: wall.velocity_at(&point) - velocity_particle,
+                            radius_effective,
+                            mass_effective: p.mass[i],
+                            previous_overlap: result[w].overlap,
+                        };
+                        let law = &laws[w * n_materials + p.material[i]];
+                        let f = hertz_mindlin(&kinematics, law, &mut history[w], dt);
+                        result[w] = PairResult {
+                            force: f.force,
+                            torque_i: arm.cross(&f.force),
+                            torque_j: Vector3::zeros(),
+                            overlap,
+                            normal_force: f.normal_force,
+                            tangential_force: f.tangential_force,
+                            normal_stiffness: f.normal_stiffness,
+                            mass_effective: p.mass[i],
+                            point,
+                            normal: n,
+                        };
+                        if record_energy {
+                            energy[w] = f.energy();
                         }
-                        continue;
-                    };
-                    mask |= wall_bit(w);
-                    // Body A = particle, body B = wall; normal from A to B.
-                    let n = -wall.normal;
-                    let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
-                    let kinematics = ContactKinematics {
-                        overlap,
-                        normal: n,
-                        relative_velocity: wall.velocity_at(&point) - velocity_particle,
-                        radius_effective,
-                        mass_effective: p.mass[i],
-                        previous_overlap: result[w].overlap,
-                    };
-                    let law = &laws[w * n_materials + p.material[i]];
-                    let f = hertz_mindlin(&kinematics, law, &mut history[w], dt);
-                    result[w] = PairResult {
-                        force: f.force,
-                        torque_i: arm.cross(&f.force),
-                        torque_j: Vector3::zeros(),
-                        overlap,
-                        normal_force: f.normal_force,
-                        tangential_force: f.tangential_force,
-                        normal_stiffness: f.normal_stiffness,
-                        mass_effective: p.mass[i],
-                        point,
-                        normal: n,
-                    };
-                    if record_energy {
-                        energy[w] = f.energy();
                     }
+                    *touching = mask;
                 }
-                *touching = mask;
             });
     }
 
@@ -613,10 +626,18 @@ impl DemSystem {
             .resize(n_chunks * n_walls.max(1), WallSums::default());
         let neighbours = &self.neighbours;
         let results = &self.contacts.result;
+        let touching = &self.contacts.touching;
         let wall_results = &self.wall_results;
         let wall_touching = &self.wall_touching;
         let p = &mut self.particles;
         let semi_axes = &p.semi_axes;
+        // No overlap below this can trip the guard (the smallest semi-axis
+        // of all particles): one compare per contact in the common case.
+        let safe_overlap = MAX_OVERLAP_RATIO
+            * semi_axes
+                .iter()
+                .map(|a| a.min())
+                .fold(f64::INFINITY, f64::min);
         p.force
             .par_chunks_mut(GATHER_CHUNK)
             .zip(p.torque.par_chunks_mut(GATHER_CHUNK))
@@ -628,23 +649,23 @@ impl DemSystem {
                     let m = c * GATHER_CHUNK + offset;
                     let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
                     for &k in neighbours.pairs_as_second(m) {
-                        let r = &results[k as usize];
-                        if r.overlap > 0.0 {
+                        if touching[k as usize] {
+                            let r = &results[k as usize];
                             sum_f -= r.force;
                             sum_t += r.torque_j;
                         }
                     }
                     for k in neighbours.pairs_as_first(m) {
-                        let r = &results[k];
-                        if r.overlap <= 0.0 {
+                        if !touching[k] {
                             continue;
                         }
-                        let j = neighbours.pair_j[k] as usize;
-                        let smaller = semi_axes[m].min().min(semi_axes[j].min());
-                        if r.overlap > MAX_OVERLAP_RATIO * smaller
-                            && summary.excessive_pair.is_none()
-                        {
-                            summary.excessive_pair = Some(k);
+                        let r = &results[k];
+                        if r.overlap > safe_overlap && summary.excessive_pair.is_none() {
+                            let j = neighbours.pair_j[k] as usize;
+                            let smaller = semi_axes[m].min().min(semi_axes[j].min());
+                            if r.overlap > MAX_OVERLAP_RATIO * smaller {
+                                summary.excessive_pair = Some(k);
+                            }
                         }
                         summary.note_pair(r, k);
                         sum_f += r.force;
@@ -660,7 +681,8 @@ impl DemSystem {
                         if r.overlap <= 0.0 {
                             continue;
                         }
-                        if r.overlap > MAX_OVERLAP_RATIO * semi_axes[m].min()
+                        if r.overlap > safe_overlap
+                            && r.overlap > MAX_OVERLAP_RATIO * semi_axes[m].min()
                             && summary.excessive_wall.is_none()
                         {
                             summary.excessive_wall = Some(slot);
@@ -765,8 +787,8 @@ impl DemSystem {
         let bad = (0..p.len()).into_par_iter().find_first(|&i| {
             let x = &p.position[i];
             let v = &p.velocity[i];
-            let finite = x.iter().chain(v.iter()).all(|c| c.is_finite())
-                && p.angular_velocity[i].iter().all(|c| c.is_finite());
+            // A NaN or Inf in any component makes the sum non-finite.
+            let finite = (x.sum() + v.sum() + p.angular_velocity[i].sum()).is_finite();
             // A periodic cell has no outside: positions are wrapped.
             let outside =
                 self.periodic.is_none() && (0..3).any(|k| x[k] < lower[k] || x[k] > upper[k]);
@@ -909,6 +931,8 @@ impl DemSystem {
 
 /// Particles per parallel task of the force gather.
 const GATHER_CHUNK: usize = 1024;
+/// Particles per parallel task of the particle–wall loop.
+const WALL_CHUNK: usize = 1024;
 
 /// What the force gather of one chunk of particles found: the first
 /// contacts (in list / slot order) beyond the overlap guard, and the
@@ -930,10 +954,12 @@ impl GatherSummary {
         Self::note(&mut self.stiffest_wall, r, slot);
     }
 
+    /// Keep contact `index` when its k_n / m* beats the best so far
+    /// (compared as k_n > best · m*, m* > 0: no division per contact).
+    #[inline]
     fn note(best: &mut Option<(f64, usize)>, r: &PairResult, index: usize) {
-        let ratio = r.normal_stiffness / r.mass_effective;
-        if best.is_none_or(|b| ratio > b.0) {
-            *best = Some((ratio, index));
+        if best.is_none_or(|b| r.normal_stiffness > b.0 * r.mass_effective) {
+            *best = Some((r.normal_stiffness / r.mass_effective, index));
         }
     }
 

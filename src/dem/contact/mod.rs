@@ -73,6 +73,10 @@ pub struct PairContacts {
     /// while the energy audit is on, and only for touching pairs).
     #[serde(skip)]
     pub energy: Vec<ContactEnergy>,
+    /// `touching[k]` ⇔ `result[k].overlap > 0`: one byte per pair, so the
+    /// loops skip pairs that do not touch without reading their results.
+    #[serde(skip)]
+    pub touching: Vec<bool>,
 }
 
 impl PairContacts {
@@ -104,9 +108,18 @@ impl PairContacts {
         }
         self.history = history;
         self.warm_normal = warm_normal;
+        self.touching = result.iter().map(|r| r.overlap > 0.0).collect();
         self.result = result;
         self.energy.clear();
         self.energy.resize(new.len(), ContactEnergy::default());
+    }
+
+    /// Make `touching` match `result` (after a restart, where it is not
+    /// serialised).
+    pub fn ensure_touching_flags(&mut self) {
+        if self.touching.len() != self.result.len() {
+            self.touching = self.result.iter().map(|r| r.overlap > 0.0).collect();
+        }
     }
 
     /// Number of pairs currently touching.

@@ -1,0 +1,160 @@
+//! The parallel force gather (`DemSystem::accumulate`): every particle sums
+//! its own contacts in list order, which must give exactly the forces and
+//! torques of a serial scatter over the pair list (pair k adds its force to
+//! i and subtracts it from j, in increasing k), then the walls, then the
+//! loads — bit for bit, for 1 and 2 threads — and the wall resultants must
+//! equal minus the sum of the particle–wall forces.
+
+mod common_dem;
+
+use common_dem::*;
+use fexdem::dem::boundary::wall::{Wall, WallMotion};
+use fexdem::dem::material::Damping;
+use fexdem::dem::system::DemSystem;
+use nalgebra::Vector3;
+
+const R: f64 = 1e-3;
+
+/// 300 spheres of two sizes on a jittered, slightly overlapping lattice
+/// (pitch 1.99 R) in a box whose lid
+/// moves down, under gravity, with friction: many touching and some skin
+/// pairs, wall contacts on every face after a while.
+fn packed_box() -> DemSystem {
+    let pitch = 1.99 * R;
+    let (nx, ny, nz) = (6, 5, 10);
+    let mut seeds = Vec::new();
+    for c in 0..nz {
+        for b in 0..ny {
+            for a in 0..nx {
+                let k = seeds.len() + 1;
+                let u = |m: usize| ((k * m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
+                let x = (Vector3::new(a as f64, b as f64, c as f64) + Vector3::repeat(0.5)) * pitch
+                    + Vector3::new(u(5), u(13), u(17)) * 0.02 * R;
+                let r = if k % 3 == 0 { 0.9 * R } else { R };
+                seeds.push(seed(x, r, Vector3::new(u(3), u(7), u(11)) * 0.05));
+            }
+        }
+    }
+    let (lx, ly, lz) = (nx as f64 * pitch, ny as f64 * pitch, nz as f64 * pitch);
+    let walls = vec![
+        fixed_wall(Vector3::zeros(), Vector3::x()),
+        fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
+        fixed_wall(Vector3::zeros(), Vector3::y()),
+        fixed_wall(Vector3::new(0.0, ly, 0.0), -Vector3::y()),
+        fixed_wall(Vector3::zeros(), Vector3::z()),
+        Wall::new(
+            Vector3::new(0.0, 0.0, lz),
+            -Vector3::z(),
+            0,
+            WallMotion::Velocity(Vector3::new(0.0, 0.0, -0.02)),
+        ),
+    ];
+    let mut material = quartz(Damping::Ratio(0.2));
+    material.friction = 0.5;
+    let mut s = system(material, &seeds, walls, 2e-8);
+    s.gravity = Vector3::new(0.0, 0.0, -9.81);
+    s
+}
+
+/// Forces and torques of a serial scatter over this step's results.
+fn serial_scatter(s: &DemSystem) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+    let n = s.particles.len();
+    let mut force = vec![Vector3::zeros(); n];
+    let mut torque = vec![Vector3::zeros(); n];
+    for (k, r) in s.contacts.result.iter().enumerate() {
+        if r.overlap > 0.0 {
+            let (i, j) = (
+                s.neighbours.pair_i[k] as usize,
+                s.neighbours.pair_j[k] as usize,
+            );
+            force[i] += r.force;
+            force[j] -= r.force;
+            torque[i] += r.torque_i;
+            torque[j] += r.torque_j;
+        }
+    }
+    let n_walls = s.walls.len();
+    let mut wall_force = vec![Vector3::zeros(); n_walls];
+    for (slot, r) in s.wall_results.iter().enumerate() {
+        if r.overlap > 0.0 {
+            let (i, w) = (slot / n_walls, slot % n_walls);
+            force[i] += r.force;
+            torque[i] += r.torque_i;
+            wall_force[w] -= r.force;
+        }
+    }
+    (force, torque, wall_force)
+}
+
+#[test]
+fn gather_equals_the_serial_scatter_bit_for_bit() {
+    let mut s = packed_box();
+    let mut checked = 0;
+    let mut wall_contacts = 0;
+    for step in 0..3000 {
+        s.step().unwrap();
+        if step % 500 != 499 {
+            continue;
+        }
+        let (force, torque, wall_force) = serial_scatter(&s);
+        let bits = |v: &[Vector3<f64>]| {
+            v.iter()
+                .flat_map(|x| x.map(f64::to_bits).data.0[0])
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(
+            bits(&s.particles.force),
+            bits(&force),
+            "forces differ at step {step}"
+        );
+        assert_eq!(
+            bits(&s.particles.torque),
+            bits(&torque),
+            "torques differ at step {step}"
+        );
+        // The wall resultants are summed per chunk of particles: equal to
+        // the serial sum up to round-off of the summation order.
+        for (wall, serial) in s.walls.iter().zip(&wall_force) {
+            let scale = serial.norm().max(1e-30);
+            assert!(
+                (wall.force - serial).norm() <= 1e-12 * scale,
+                "wall force {} vs {}",
+                wall.force,
+                serial
+            );
+        }
+        wall_contacts += s.walls.iter().map(|w| w.contacts).sum::<usize>();
+        checked += 1;
+    }
+    assert_eq!(checked, 6);
+    assert!(
+        s.contacts.touching() > 300,
+        "a dense packing: {} touching pairs",
+        s.contacts.touching()
+    );
+    assert!(wall_contacts > 0, "the walls are touched");
+}
+
+#[test]
+fn gather_is_bit_identical_for_one_and_two_threads() {
+    let forces = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut s = packed_box();
+            for _ in 0..1500 {
+                s.step().unwrap();
+            }
+            s.particles
+                .force
+                .iter()
+                .chain(&s.particles.torque)
+                .chain(s.walls.iter().map(|w| &w.force))
+                .flat_map(|x| x.map(f64::to_bits).data.0[0])
+                .collect::<Vec<_>>()
+        })
+    };
+    assert_eq!(forces(1), forces(2));
+}
