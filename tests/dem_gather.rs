@@ -56,8 +56,11 @@ fn packed_box() -> DemSystem {
     s
 }
 
+/// Per-particle forces, per-particle torques and per-wall forces.
+type Resultants = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>);
+
 /// Forces and torques of a serial scatter over this step's results.
-fn serial_scatter(s: &DemSystem) -> (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>) {
+fn serial_scatter(s: &DemSystem) -> Resultants {
     let n = s.particles.len();
     let mut force = vec![Vector3::zeros(); n];
     let mut torque = vec![Vector3::zeros(); n];
