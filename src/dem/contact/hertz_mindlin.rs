@@ -76,7 +76,9 @@ pub struct ContactKinematics {
     pub previous_overlap: f64,
 }
 
-/// What the law returns for one contact.
+/// What the law returns for one contact. The energy terms of the audit are
+/// derived on demand ([`ContactForce::energy`]) from the parts kept here,
+/// so a step without the audit does not compute them.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ContactForce {
     /// Force on A by B (N).
@@ -87,28 +89,52 @@ pub struct ContactForce {
     pub tangential_force: f64,
     /// Hertz tangent normal stiffness k_n (N/m), for the stable time step.
     pub normal_stiffness: f64,
-    /// The viscous part of `force` actually applied (N, on A): normal
-    /// `−(F_N − F_e) n` (the clamp included) plus the tangential dashpot
-    /// `c_t v_t` while sticking; its power `−F_d · v_rel` is dissipated.
-    pub damping_force: Vector3<f64>,
-    /// Elastic energy stored in the contact (J): Hertz `(8/15) E* sqrt(R*) δ^{5/2}
-    /// = (2/5) F_e δ` plus the tangential spring `|F_s|² / (2 k_t)`.
-    pub elastic_energy: f64,
     /// Coulomb work of a sliding step (J), 0 while sticking: the work of
     /// the tangential force over the step, `½ (F_s,old + F_t) · v_t Δt`, less
     /// the change of the stored spring energy `|F_s|²/(2 k_t)` (k_t of the
     /// previous and of this overlap); at constant k_t this is `½ (F_s,old +
     /// F_t) · Δs` with the slip increment `Δs = (F_s* − F_t) / k_t`.
     pub friction_work: f64,
+    /// Elastic Hertz force F_e (N).
+    pub elastic_normal_force: f64,
+    /// Overlap δ (m) and unit normal (A → B) of the contact.
+    pub overlap: f64,
+    pub normal: Vector3<f64>,
+    /// Tangential force F_t on A (N) and the spring force F_s after the
+    /// step (N); k_t (N/m).
+    pub tangential: Vector3<f64>,
+    pub spring: Vector3<f64>,
+    pub tangential_stiffness: f64,
 }
 
 impl ContactForce {
+    /// The viscous part of `force` actually applied (N, on A): normal
+    /// `−(F_N − F_e) n` (the clamp included) plus the tangential dashpot
+    /// `c_t v_t` while sticking; its power `−F_d · v_rel` is dissipated.
+    #[inline]
+    pub fn damping_force(&self) -> Vector3<f64> {
+        (self.tangential - self.spring)
+            - (self.normal_force - self.elastic_normal_force) * self.normal
+    }
+
+    /// Elastic energy stored in the contact (J): Hertz `(8/15) E* sqrt(R*) δ^{5/2}
+    /// = (2/5) F_e δ` plus the tangential spring `|F_s|² / (2 k_t)`.
+    #[inline]
+    pub fn elastic_energy(&self) -> f64 {
+        let spring_energy = if self.tangential_stiffness > 0.0 {
+            0.5 * self.spring.norm_squared() / self.tangential_stiffness
+        } else {
+            0.0
+        };
+        0.4 * self.elastic_normal_force * self.overlap + spring_energy
+    }
+
     /// The energy terms of this contact for the audit.
     #[inline]
     pub fn energy(&self) -> ContactEnergy {
         ContactEnergy {
-            damping_force: self.damping_force,
-            elastic_energy: self.elastic_energy,
+            damping_force: self.damping_force(),
+            elastic_energy: self.elastic_energy(),
             friction_work: self.friction_work,
         }
     }
@@ -144,6 +170,7 @@ pub fn hertz_mindlin(
     let mut tangential = *spring + tangential_velocity * tangential_damping;
     let limit = law.friction * normal_force;
     let magnitude = tangential.norm();
+    let mut tangential_force = magnitude;
     let mut friction_work = 0.0;
     if magnitude > limit {
         tangential *= if magnitude > 0.0 {
@@ -164,20 +191,20 @@ pub fn hertz_mindlin(
             friction_work = work - (stored_after - stored_before);
         }
         *spring = tangential;
+        tangential_force = tangential.norm();
     }
-    let spring_energy = if tangential_stiffness > 0.0 {
-        0.5 * spring.norm_squared() / tangential_stiffness
-    } else {
-        0.0
-    };
     ContactForce {
         force: tangential - normal_force * n,
         normal_force,
-        tangential_force: tangential.norm(),
+        tangential_force,
         normal_stiffness,
-        damping_force: (tangential - *spring) - (normal_force - elastic) * n,
-        elastic_energy: 0.4 * elastic * kin.overlap + spring_energy,
         friction_work,
+        elastic_normal_force: elastic,
+        overlap: kin.overlap,
+        normal: n,
+        tangential,
+        spring: *spring,
+        tangential_stiffness,
     }
 }
 
