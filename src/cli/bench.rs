@@ -106,6 +106,8 @@ struct Timing {
     rate: f64,
     coordination: f64,
     builds: u64,
+    /// Candidate pairs of the neighbour list at the end.
+    pairs: usize,
 }
 
 fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
@@ -155,6 +157,7 @@ fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
             "wall_s": timing.wall_s, "particle_steps_per_second_per_core": timing.rate,
             "coordination": timing.coordination,
             "neighbour_builds": timing.builds,
+            "candidate_pairs": timing.pairs,
         });
         if let Some(r) = &reference {
             out["sphere"] = serde_json::json!({
@@ -196,6 +199,7 @@ fn time_steps(system: &mut DemSystem, steps: u64) -> Result<Timing> {
         rate: n as f64 * steps as f64 / wall_s / threads as f64,
         coordination: 2.0 * system.contacts.touching() as f64 / n as f64,
         builds: system.neighbours.builds,
+        pairs: system.neighbours.len(),
     })
 }
 
