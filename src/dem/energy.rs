@@ -128,6 +128,9 @@ pub struct EnergyAudit {
     /// Per-chunk contact sums, reused from step to step.
     #[serde(skip)]
     partial: Vec<ContactSums>,
+    /// Per-chunk particle sums (gravity power, twice the kinetic energy), reused.
+    #[serde(skip)]
+    particle_partial: Vec<(f64, f64)>,
 }
 
 impl EnergyAudit {
@@ -140,7 +143,9 @@ impl EnergyAudit {
         let mut partial = std::mem::take(&mut self.partial);
         let contacts = contact_sums(system, self, &mut partial);
         self.partial = partial;
-        let (powers, kinetic) = self.powers(system, &contacts);
+        let mut particle_partial = std::mem::take(&mut self.particle_partial);
+        let (powers, kinetic) = self.powers(system, &contacts, &mut particle_partial);
+        self.particle_partial = particle_partial;
         self.kinetic = kinetic;
         self.elastic = contacts.elastic;
         if self.started {
@@ -213,19 +218,13 @@ impl EnergyAudit {
     /// The powers of walls, loads, gravity, cell, damping and background
     /// damping at the force instant (W), and the synchronous kinetic energy
     /// (J), translation plus rotation, in the same pass over the particles.
-    fn powers(&self, system: &DemSystem, contacts: &ContactSums) -> (Powers, f64) {
-        let p = &system.particles;
-        let mut gravity = 0.0;
-        let mut twice_kinetic = 0.0;
-        for i in 0..p.len() {
-            if p.fixed[i] {
-                continue;
-            }
-            let v = system.velocity_now(i);
-            let w = system.angular_velocity_now(i);
-            gravity += p.mass[i] * system.gravity.dot(&v);
-            twice_kinetic += p.mass[i] * v.norm_squared() + 2.0 * rotational_energy(system, i, &w);
-        }
+    fn powers(
+        &self,
+        system: &DemSystem,
+        contacts: &ContactSums,
+        partial: &mut Vec<(f64, f64)>,
+    ) -> (Powers, f64) {
+        let (gravity, twice_kinetic) = particle_powers(system, partial);
         let loads = system
             .loads
             .iter()
@@ -261,6 +260,35 @@ impl EnergyAudit {
             _ => now,
         }
     }
+}
+
+/// Gravity power Σ m g·v (W) and twice the kinetic energy Σ (m v² + ω·Jω)
+/// (J) of the free particles at the force instant, summed per chunk of
+/// [`CONTACT_CHUNK`] particles and then over the chunks in order (the same
+/// sums for any thread count).
+fn particle_powers(system: &DemSystem, partial: &mut Vec<(f64, f64)>) -> (f64, f64) {
+    let p = &system.particles;
+    let chunk_sums = |c: usize| {
+        let end = ((c + 1) * CONTACT_CHUNK).min(p.len());
+        (c * CONTACT_CHUNK..end)
+            .filter(|&i| !p.fixed[i])
+            .map(|i| {
+                let v = system.velocity_now(i);
+                let w = system.angular_velocity_now(i);
+                (
+                    p.mass[i] * system.gravity.dot(&v),
+                    p.mass[i] * v.norm_squared() + 2.0 * rotational_energy(system, i, &w),
+                )
+            })
+            .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
+    };
+    (0..p.len().div_ceil(CONTACT_CHUNK))
+        .into_par_iter()
+        .map(chunk_sums)
+        .collect_into_vec(partial);
+    partial
+        .iter()
+        .fold((0.0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1))
 }
 
 /// `½ ω · J ω` of particle i at the angular velocity `w` (J).
@@ -329,10 +357,10 @@ fn contact_sums(
 
 /// The sums of pair k of the neighbour list (zero when not touching).
 fn pair_sums(system: &DemSystem, k: usize) -> ContactSums {
-    let r = &system.contacts.result[k];
-    if r.overlap <= 0.0 {
+    if !system.contacts.touching.get(k).copied().unwrap_or(false) {
         return ContactSums::default();
     }
+    let r = &system.contacts.result[k];
     let (i, j) = (
         system.neighbours.pair_i[k] as usize,
         system.neighbours.pair_j[k] as usize,
