@@ -1,10 +1,9 @@
 //! CSV tables, packing input, atomic files and output directories, progress.
 
 use fexdem::io::atomic::{prepare_output_dir, write_atomic};
-use fexdem::io::csv::{
-    format_f64, parse_packing, read_packing_csv, read_packing_csv_capped, CsvWriter, Field,
-};
+use fexdem::io::csv::{format_f64, CsvWriter, Field};
 use fexdem::io::json::{read_json, write_json, MAX_JSON_BYTES};
+use fexdem::io::packing_csv::{parse_packing, read_packing};
 use fexdem::io::progress::Progress;
 use fexdem::io::IoError;
 use proptest::prelude::*;
@@ -91,19 +90,19 @@ fn packing_csv_spheres_and_ellipsoids() {
         "# settled packing\n\nx,y,z,r\n0,0,0.001,0.001\n# comment\n0.002, 0, 0.001 ,1.5e-3\n",
     )
     .expect("write");
-    let rows = read_packing_csv(&spheres).expect("spheres");
+    let rows = read_packing(&spheres, 0).expect("spheres");
     assert_eq!(rows.len(), 2);
-    assert!(rows.iter().all(|r| r.is_sphere()));
-    assert_eq!(rows[1].position.x, 0.002);
-    assert_eq!(rows[1].semi_axes, nalgebra::Vector3::repeat(1.5e-3));
+    assert!(rows.iter().all(|r| r.semi_axes.is_none()));
+    assert_eq!(rows[1].seed.position.x, 0.002);
+    assert_eq!(rows[1].seed.radius, 1.5e-3);
 
     // A non-unit quaternion (2, 0, 0, 2) is the 90° turn about x.
     let text = "x,y,z,r,a,b,c,qw,qx,qy,qz\n\
                 0,0,0,0,1e-3,8e-4,6e-4,2,2,0,0\n\
                 0,0,0,1e-3,1e-3,1e-3,1e-3,1,0,0,0\n";
-    let rows = parse_packing(Path::new("e.csv"), text).expect("ellipsoids");
-    assert!(!rows[0].is_sphere() && rows[1].is_sphere());
-    let q = rows[0].orientation;
+    let rows = parse_packing(text, "e.csv", 0).expect("ellipsoids");
+    assert!(rows[0].semi_axes.is_some() && rows[1].semi_axes.is_none());
+    let q = rows[0].seed.orientation;
     assert!((q.norm() - 1.0).abs() < 1e-15);
     // Body y axis turned 90° about x lies along global z.
     let y_body = q * nalgebra::Vector3::y();
@@ -112,15 +111,12 @@ fn packing_csv_spheres_and_ellipsoids() {
 
 /// The error must name the file and line and say what was expected.
 fn assert_packing_error(text: &str, line: usize, expected: &str) {
-    let err = parse_packing(Path::new("pack.csv"), text).expect_err("invalid packing");
+    let err = parse_packing(text, "pack.csv", 0).expect_err("invalid packing");
     let message = err.to_string();
+    assert_eq!(err.exit_code(), 2, "{message}");
     assert!(
-        matches!(err, IoError::Parse { line: l, .. } if l == line),
-        "line of {message:?}, expected {line}"
-    );
-    assert!(
-        message.starts_with(&format!("pack.csv:{line}:")),
-        "{message}"
+        message.contains(&format!("pack.csv: line {line}:")),
+        "{message:?} should name pack.csv, line {line}"
     );
     assert!(
         message.contains(expected),
@@ -130,40 +126,49 @@ fn assert_packing_error(text: &str, line: usize, expected: &str) {
 
 #[test]
 fn packing_csv_errors_name_file_line_and_expectation() {
-    assert_packing_error("", 1, "header");
-    assert_packing_error("x,y,r\n", 1, "expected \"x,y,z,r\"");
-    assert_packing_error("x,y,z,r\n1,2,3\n", 2, "3 columns; expected 4");
-    assert_packing_error("x,y,z,r\n1,2,3,4,5\n", 2, "5 columns; expected 4");
-    assert_packing_error("# c\nx,y,z,r\n1,2,3,0.1\n1,two,3,0.1\n", 4, "column y");
-    assert_packing_error("x,y,z,r\n1,2,3,-0.1\n", 2, "r >= 0");
+    assert_packing_error("x,y,r\n", 1, "must name the columns x, y, z and r");
+    assert_packing_error(
+        "x,y,z,r\n1,2,3\n",
+        2,
+        "expected 4 columns as in the header, got 3",
+    );
+    assert_packing_error(
+        "x,y,z,r\n1,2,3,4,5\n",
+        2,
+        "expected 4 columns as in the header, got 5",
+    );
+    assert_packing_error(
+        "# c\nx,y,z,r\n1,2,3,0.1\n1,two,3,0.1\n",
+        4,
+        "column 2: expected a finite number, got `two`",
+    );
+    assert_packing_error("x,y,z,r\n1,2,3,-0.1\n", 2, "radius must be positive");
     assert_packing_error("x,y,z,r\n1,2,3,nan\n", 2, "finite");
+    assert_packing_error("x,y,z,r\n1,2,3,0\n", 2, "no a,b,c,qw,qx,qy,qz columns");
     assert_packing_error(
         "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,0,1,1,-1,1,0,0,0\n",
         2,
-        "expected all > 0",
+        "semi-axes",
     );
     assert_packing_error(
         "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,0,1,1,1,0,0,0,0\n",
         2,
         "quaternion",
     );
-    assert_packing_error(
-        "x,y,z,r,a,b,c,qw,qx,qy,qz\n0,0,0,1,2,2,2,1,0,0,0\n",
-        2,
-        "a = b = c = r",
+    let empty = parse_packing("# nothing\n", "pack.csv", 0).expect_err("empty");
+    assert!(
+        empty.to_string().contains("pack.csv: no particles"),
+        "{empty}"
     );
 }
 
 #[test]
-fn packing_csv_size_cap_and_missing_file() {
+fn packing_csv_missing_file_is_bad_input() {
     let dir = scratch_dir("cap");
-    let path = dir.join("big.csv");
-    std::fs::write(&path, "x,y,z,r\n0,0,0,1\n").expect("write");
-    let err = read_packing_csv_capped(&path, 8).expect_err("over the cap");
-    assert!(matches!(err, IoError::TooLarge { cap: 8, .. }), "{err}");
     let missing = dir.join("missing.csv");
-    let err = read_packing_csv(&missing).expect_err("missing");
+    let err = read_packing(&missing, 0).expect_err("missing");
     assert!(err.to_string().contains("missing.csv"), "{err}");
+    assert_eq!(err.exit_code(), 2);
 }
 
 #[test]
@@ -273,10 +278,10 @@ fn json_round_trips_and_truncation_is_reported_with_its_line() {
 #[test]
 fn input_errors_map_to_exit_code_2_and_output_errors_to_1() {
     use fexdem::error::FexdemError;
-    let parse = parse_packing(Path::new("p.csv"), "x,y,z,r\n1,2\n").expect_err("bad row");
-    assert_eq!(FexdemError::from(parse).exit_code(), 2);
-    let missing = read_packing_csv(Path::new("/nonexistent/p.csv")).expect_err("missing");
-    assert_eq!(FexdemError::from(missing).exit_code(), 2);
+    let parse = parse_packing("x,y,z,r\n1,2\n", "p.csv", 0).expect_err("bad row");
+    assert_eq!(parse.exit_code(), 2);
+    let missing = read_packing(Path::new("/nonexistent/p.csv"), 0).expect_err("missing");
+    assert_eq!(missing.exit_code(), 2);
     let unwritable = write_atomic(Path::new("/nonexistent/dir/out.json"), |_| Ok(()))
         .expect_err("no such directory");
     assert_eq!(FexdemError::from(unwritable).exit_code(), 1);

@@ -1,5 +1,5 @@
 //! CSV tables: a streaming writer with a header and full-precision numbers,
-//! and the reader of particle packings (`x,y,z,r[,a,b,c,qw,qx,qy,qz]`).
+//! and the size cap of packing files (read by `io::packing_csv`).
 //!
 //! Numbers are written in Rust's shortest round-trip form: parsing the text
 //! back gives the identical `f64` (plain notation for 1e-4 ≤ |x| < 1e16,
@@ -7,13 +7,12 @@
 //! NumPy, pandas and spreadsheets.
 
 use super::error::{IoError, Result};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
-/// Largest packing file [`read_packing_csv`] accepts (1 GiB ≈ 5 million
+/// Largest packing file `io::packing_csv::read_packing` accepts (1 GiB ≈ 5 million
 /// ellipsoids), so a wrong path to a huge file fails fast.
 pub const MAX_PACKING_BYTES: u64 = 1 << 30;
 
@@ -122,153 +121,6 @@ impl CsvWriter {
             .and_then(|()| self.out.flush())
             .map_err(|e| IoError::os("cannot write", &self.path, e))
     }
-}
-
-/// One particle of a packing file.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PackingRow {
-    /// Centroid (m).
-    pub position: Vector3<f64>,
-    /// Sphere radius (m); 0 marks an ellipsoid in the 11-column form.
-    pub radius: f64,
-    /// Semi-axes (m): (r, r, r) for a sphere.
-    pub semi_axes: Vector3<f64>,
-    /// Body → global orientation (identity in the 4-column form).
-    pub orientation: UnitQuaternion<f64>,
-}
-
-impl PackingRow {
-    /// True for a sphere (`r > 0`), false for an ellipsoid (`r = 0`).
-    pub fn is_sphere(&self) -> bool {
-        self.radius > 0.0
-    }
-}
-
-const SPHERE_COLUMNS: [&str; 4] = ["x", "y", "z", "r"];
-const FULL_COLUMNS: [&str; 11] = ["x", "y", "z", "r", "a", "b", "c", "qw", "qx", "qy", "qz"];
-
-/// Read a packing with the default size cap [`MAX_PACKING_BYTES`].
-///
-/// Format: lines starting with `#` and blank lines are ignored; the first
-/// other line is the header, exactly `x,y,z,r` (spheres) or
-/// `x,y,z,r,a,b,c,qw,qx,qy,qz` (r = 0 for an ellipsoid with semi-axes a, b, c
-/// and orientation quaternion (qw, qx, qy, qz), normalised on reading;
-/// r > 0 for a sphere, with a = b = c = r). Lengths in m.
-pub fn read_packing_csv(path: &Path) -> Result<Vec<PackingRow>> {
-    read_packing_csv_capped(path, MAX_PACKING_BYTES)
-}
-
-/// [`read_packing_csv`] with an explicit size cap in bytes.
-pub fn read_packing_csv_capped(path: &Path, max_bytes: u64) -> Result<Vec<PackingRow>> {
-    let text = super::read_to_string_capped(path, max_bytes)?;
-    parse_packing(path, &text)
-}
-
-/// Parse the text of a packing file (`path` only names it in errors).
-pub fn parse_packing(path: &Path, text: &str) -> Result<Vec<PackingRow>> {
-    let parse_error = |line: usize, message: String| IoError::Parse {
-        path: path.to_path_buf(),
-        line,
-        message,
-    };
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .map(|(i, l)| (i + 1, l.trim()))
-        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
-    let (header_line, header) = lines
-        .next()
-        .ok_or_else(|| parse_error(1, "empty file; expected the header x,y,z,r".into()))?;
-    let names: Vec<&str> = header.split(',').map(str::trim).collect();
-    let width = if names == SPHERE_COLUMNS {
-        4
-    } else if names == FULL_COLUMNS {
-        11
-    } else {
-        return Err(parse_error(
-            header_line,
-            format!("header is {header:?}; expected \"x,y,z,r\" or \"x,y,z,r,a,b,c,qw,qx,qy,qz\""),
-        ));
-    };
-    let mut rows = Vec::new();
-    let mut values = [0.0; 11];
-    for (line, text) in lines {
-        let mut count = 0;
-        for (k, field) in text.split(',').enumerate() {
-            count += 1;
-            if k < width {
-                let name = names[k];
-                values[k] = field.trim().parse::<f64>().map_err(|_| {
-                    parse_error(
-                        line,
-                        format!("column {name} is {field:?}; expected a number"),
-                    )
-                })?;
-                if !values[k].is_finite() {
-                    return Err(parse_error(
-                        line,
-                        format!("column {name} is {field:?}; expected a finite number"),
-                    ));
-                }
-            }
-        }
-        if count != width {
-            return Err(parse_error(
-                line,
-                format!("{count} columns; expected {width} as in the header"),
-            ));
-        }
-        rows.push(packing_row(&values[..width]).map_err(|m| parse_error(line, m))?);
-    }
-    Ok(rows)
-}
-
-/// Build and check one particle from its parsed columns.
-fn packing_row(v: &[f64]) -> std::result::Result<PackingRow, String> {
-    let position = Vector3::new(v[0], v[1], v[2]);
-    let radius = v[3];
-    if radius < 0.0 {
-        return Err(format!("radius r = {radius}; expected r >= 0"));
-    }
-    if v.len() == 4 {
-        if radius == 0.0 {
-            return Err("radius r = 0; expected r > 0 for a sphere".into());
-        }
-        return Ok(PackingRow {
-            position,
-            radius,
-            semi_axes: Vector3::repeat(radius),
-            orientation: UnitQuaternion::identity(),
-        });
-    }
-    let semi_axes = Vector3::new(v[4], v[5], v[6]);
-    if semi_axes.iter().any(|&s| s <= 0.0) {
-        return Err(format!(
-            "semi-axes a, b, c = {}, {}, {}; expected all > 0",
-            v[4], v[5], v[6]
-        ));
-    }
-    if radius > 0.0
-        && semi_axes
-            .iter()
-            .any(|&s| (s - radius).abs() > 1e-9 * radius)
-    {
-        return Err(format!(
-            "sphere (r = {radius} > 0) with semi-axes {}, {}, {}; expected a = b = c = r \
-             (or r = 0 for an ellipsoid)",
-            v[4], v[5], v[6]
-        ));
-    }
-    let q = Quaternion::new(v[7], v[8], v[9], v[10]);
-    if q.norm() < 1e-12 {
-        return Err("quaternion qw, qx, qy, qz is zero; expected a rotation".into());
-    }
-    Ok(PackingRow {
-        position,
-        radius,
-        semi_axes,
-        orientation: UnitQuaternion::from_quaternion(q),
-    })
 }
 
 /// Largest table [`read_table`] accepts (1 GiB).
