@@ -197,19 +197,32 @@ fn a_device_path_is_refused_not_read_forever() {
 }
 
 /// Forged RVE states (a payload framed with a *valid* checksum, so the
-/// decoder trusts it) that the `rve_state` fuzzer found to panic the
-/// engine: `fuzz/known_failures/rve_state/`. Open (docs/reliability.md,
-/// "Fuzzing"): the decoded `DemSystem` is not checked for internal
-/// consistency (indices of loads, contacts, materials, array lengths);
-/// a damaged file never gets there (its CRC-32 fails first).
+/// decoder trusts it) that the `rve_state` fuzzer once found to panic the
+/// engine (16 places) or to run for more than a minute (one input):
+/// `fuzz/regressions/rve_state/`. `rve::checkpoint::decode` now checks the
+/// decoded state (`dem::consistency`) before any step and refuses them.
+/// Each input runs in its own thread under a watchdog, so a hang fails
+/// this test instead of stalling the suite: 60 s is ~10⁴ times the time a
+/// refusal takes (≤ 5 ms here).
 #[test]
-#[ignore = "open: forged RVE states with a valid checksum can panic the engine"]
 fn forged_rve_states_are_refused_not_panicking() {
+    use std::sync::mpsc;
+    use std::time::Duration;
+    let inputs = files(&fuzz_dir("regressions", "rve_state"));
+    assert!(inputs.len() >= 17, "the 16 crash inputs and the hang input");
     let mut failures = Vec::new();
-    for path in files(&fuzz_dir("known_failures", "rve_state")) {
+    for path in inputs {
         let data = std::fs::read(&path).expect("readable");
-        if let Err(e) = check(fuzzing::rve_state, &data, &path.display().to_string()) {
-            failures.push(e);
+        let what = path.display().to_string();
+        let (send, receive) = mpsc::channel();
+        let name = what.clone();
+        std::thread::spawn(move || {
+            let _ = send.send(check(fuzzing::rve_state, &data, &name).map(|_| ()));
+        });
+        match receive.recv_timeout(Duration::from_secs(60)) {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => failures.push(e),
+            Err(_) => failures.push(format!("{what}: no answer within 60 s")),
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));

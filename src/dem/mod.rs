@@ -4,6 +4,7 @@
 
 pub mod boundary;
 pub mod broadphase;
+pub mod consistency;
 pub mod contact;
 pub mod ellipsoid;
 pub mod energy;

@@ -95,5 +95,31 @@ pub fn decode(bytes: &[u8]) -> Result<Rve> {
     }
     let state: State =
         postcard::from_bytes(payload).map_err(|e| bad(format!("cannot decode the state: {e}")))?;
+    // A valid checksum proves the bytes are those written, not that the
+    // writer was this engine: refuse impossible states before any step.
+    crate::dem::consistency::check_consistency(&state.system)
+        .and_then(|()| check_cell(&state.cell))
+        .map_err(|what| bad(format!("inconsistent state: {what}")))?;
     Rve::new(state.system, state.cell)
+}
+
+/// The cell's reference box and deformation must be finite, the box
+/// non-empty and det F > 0.
+fn check_cell(cell: &Cell) -> std::result::Result<(), String> {
+    let finite = |m: &[f64]| m.iter().all(|c| c.is_finite());
+    let (lower, upper) = (&cell.reference_lower, &cell.reference_upper);
+    if !finite(lower.as_slice())
+        || !finite(upper.as_slice())
+        || (0..3).any(|k| lower[k] >= upper[k])
+        || !finite(cell.deformation_gradient.as_slice())
+        || !finite(cell.velocity_gradient.as_slice())
+        || cell.deformation_gradient.determinant().partial_cmp(&0.0)
+            != Some(std::cmp::Ordering::Greater)
+    {
+        return Err(
+            "cell: the reference box must be finite and non-empty, F and L finite with det F > 0"
+                .into(),
+        );
+    }
+    Ok(())
 }
