@@ -11,9 +11,10 @@
 //! Bagi stress of the clone (Pa, tension positive; paper eq. 3) and the
 //! tangent of the chosen kind:
 //!
-//! * `elastic` — the contact-projection tangent of the consolidated RVE,
-//!   computed once and kept (initial-stiffness Newton: linear convergence,
-//!   one tangent for the whole run);
+//! * `elastic` — the relaxed (finite-difference, symmetrised) tangent of
+//!   the consolidated RVE, computed once per material and kept
+//!   (initial-stiffness Newton: linear convergence, one tangent for the
+//!   whole run; see [`super::factory`]);
 //! * `contact` — the contact-projection tangent
 //!   `(1/V) Σ_c (k_n n⊗l⊗n⊗l + k_t …)` of the trial state;
 //! * `finite_difference` — `∂σ/∂ε` by six perturbed strain paths from the
