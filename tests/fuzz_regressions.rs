@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 
 type Parser = fn(&[u8]) -> Outcome;
 
-const TARGETS: [(&str, Parser); 7] = [
+const TARGETS: [(&str, Parser); 8] = [
     ("msh", fuzzing::msh),
     ("packing_csv", fuzzing::packing_csv),
     ("problem_toml", fuzzing::problem_toml),
@@ -23,6 +23,7 @@ const TARGETS: [(&str, Parser); 7] = [
     ("state_json", fuzzing::state_json),
     ("rve_checkpoint", fuzzing::rve_checkpoint),
     ("couple_checkpoint", fuzzing::couple_checkpoint),
+    ("rve_state", fuzzing::rve_state),
 ];
 
 fn files(dir: &Path) -> Vec<PathBuf> {
