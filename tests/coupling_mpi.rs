@@ -150,14 +150,24 @@ fn convergence_without_time(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-/// The checkpoint without the convergence rows (they carry the CPU time).
+/// The payload of `checkpoint.json` (format 2: header, `payload_bytes`,
+/// `crc32`, `payload`) without its convergence rows, whose last column is
+/// the measured RVE time; the length and checksum of the file depend on
+/// those rows too, so the header is left out with them.
 fn checkpoint_without_time(dir: &Path) -> serde_json::Value {
     let text = read(&dir.join("checkpoint/checkpoint.json"));
     let mut ck: serde_json::Value = serde_json::from_slice(&text).expect("checkpoint JSON");
-    ck.as_object_mut()
+    let mut payload = ck
+        .as_object_mut()
         .expect("checkpoint object")
-        .remove("convergence");
-    ck
+        .remove("payload")
+        .expect("a format-2 checkpoint has a payload");
+    payload
+        .as_object_mut()
+        .expect("payload object")
+        .remove("convergence")
+        .expect("the payload keeps the convergence rows");
+    payload
 }
 
 fn assert_same_results(reference: &Path, other: &Path, what: &str) {
