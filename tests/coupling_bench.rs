@@ -9,8 +9,13 @@
 //! relaxation and the tangent. The increment is the default's first
 //! trial: Δε_zz = −0.25 %, Δε_xx = Δε_yy = +0.04 % (measured lateral
 //! expansion of the first step). Not a check: CPU time of the calling
-//! process (Linux `/proc/self/stat`), one worker thread:
-//! `RAYON_NUM_THREADS=1 cargo test --release --test coupling_bench -- --ignored --nocapture`.
+//! process (Linux `/proc/self/stat`), inside a one-thread rayon pool as
+//! `fexdem couple` runs a Gauss point (the CLI installs its pool and an RVE
+//! is one task: the engine's parallel loops then run inline on that worker;
+//! called from a thread outside the pool, every one of them would be sent
+//! to the pool and waited for: 5.6× the CPU per increment of a 200-sphere
+//! RVE):
+//! `cargo test --release --test coupling_bench -- --ignored --nocapture --test-threads=1`.
 
 use std::sync::Arc;
 
@@ -57,9 +62,22 @@ fn consolidated(n: usize, side: f64) -> Rve {
     rve
 }
 
+/// Run `work` on the single worker of a one-thread rayon pool (module doc).
+fn on_one_worker<T: Send>(work: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .expect("a one-thread pool")
+        .install(work)
+}
+
 #[test]
 #[ignore]
 fn gauss_point_increments_per_core_second() {
+    on_one_worker(increments_per_core_second);
+}
+
+fn increments_per_core_second() {
     let settings = Arc::new(RvePointSettings {
         tangent: TangentSpec::Contact,
         min_steps: 50,
