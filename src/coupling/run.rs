@@ -195,6 +195,31 @@ pub fn run_coupled(
         Ok(())
     };
     let checkpoint_dir = out_dir.join("checkpoint");
+    // The checkpoint of `model` after `step` load steps: the FEM and RVE
+    // state and every table and series written so far (rows of
+    // load_displacement.csv and stress_strain.csv passed in, because the
+    // step callback holds those tables mutably).
+    let save_checkpoint = |model: &Model,
+                           step: usize,
+                           load_displacement: &[String],
+                           stress_strain: &[String],
+                           mesh_series: &[(f64, String)],
+                           rve_series: &[(usize, Vec<(f64, String)>)]|
+     -> Result<(), FemError> {
+        checkpoint::write(
+            &checkpoint_dir,
+            &Checkpoint {
+                step,
+                problem: problem_text.clone(),
+                model: model.checkpoint(),
+                convergence: conv.borrow().rows.clone(),
+                load_displacement: load_displacement.to_vec(),
+                stress_strain: stress_strain.to_vec(),
+                mesh_series: mesh_series.to_vec(),
+                rve_series: rve_series.to_vec(),
+            },
+        )
+    };
     let restarted_elsewhere = options
         .restart
         .as_deref()
@@ -203,18 +228,13 @@ pub fn run_coupled(
         // the restored state is this run's first checkpoint: the directory
         // is restartable from the start (and complete when the checkpoint
         // was the last step's and nothing remains to run)
-        checkpoint::write(
-            &checkpoint_dir,
-            &Checkpoint {
-                step: model.steps_done,
-                problem: problem_text.clone(),
-                model: model.checkpoint(),
-                convergence: conv.borrow().rows.clone(),
-                load_displacement: ld.rows.clone(),
-                stress_strain: ss.rows.clone(),
-                mesh_series: mesh_series.clone(),
-                rve_series: rve_series.clone(),
-            },
+        save_checkpoint(
+            &model,
+            model.steps_done,
+            &ld.rows,
+            &ss.rows,
+            &mesh_series,
+            &rve_series,
         )?;
     }
     if model.steps_done == 0 {
@@ -242,19 +262,7 @@ pub fn run_coupled(
                 || (checkpoint_every > 0
                     && (rec.step.is_multiple_of(checkpoint_every) || rec.step == count))
             {
-                checkpoint::write(
-                    &checkpoint_dir,
-                    &Checkpoint {
-                        step: rec.step,
-                        problem: problem_text.clone(),
-                        model: m.checkpoint(),
-                        convergence: conv.borrow().rows.clone(),
-                        load_displacement: ld.rows.clone(),
-                        stress_strain: ss.rows.clone(),
-                        mesh_series: mesh_series.clone(),
-                        rve_series: rve_series.clone(),
-                    },
-                )?;
+                save_checkpoint(m, rec.step, &ld.rows, &ss.rows, &mesh_series, &rve_series)?;
             }
             progress.inc(1);
             progress.set_label(&format!("{} it", rec.iterations));
