@@ -62,6 +62,19 @@ fn consolidated(n: usize, side: f64) -> Rve {
     rve
 }
 
+/// The Gauss-point settings of the default (`meshes/rve_triaxial.toml`)
+/// with the contact tangent (module doc).
+fn default_settings() -> RvePointSettings {
+    RvePointSettings {
+        tangent: TangentSpec::Contact,
+        min_steps: 50,
+        max_strain_per_step: 2e-6,
+        relax_ratio: 1e-2,
+        relax_max_steps: 1000,
+        fd_perturbation: 1e-5,
+    }
+}
+
 /// Run `work` on the single worker of a one-thread rayon pool (module doc).
 fn on_one_worker<T: Send>(work: impl FnOnce() -> T + Send) -> T {
     rayon::ThreadPoolBuilder::new()
@@ -78,14 +91,7 @@ fn gauss_point_increments_per_core_second() {
 }
 
 fn increments_per_core_second() {
-    let settings = Arc::new(RvePointSettings {
-        tangent: TangentSpec::Contact,
-        min_steps: 50,
-        max_strain_per_step: 2e-6,
-        relax_ratio: 1e-2,
-        relax_max_steps: 1000,
-        fd_perturbation: 1e-5,
-    });
+    let settings = Arc::new(default_settings());
     let side_200 = 0.0195_f64;
     for n in [200_usize, 1000] {
         let side = side_200 * (n as f64 / 200.0).cbrt();
@@ -139,14 +145,7 @@ fn contact_tangent_against_the_secant_of_a_default_increment() {
         consolidated(200, 0.0195)
     };
     let contact = rve.contact_tangent(true);
-    let settings = RvePointSettings {
-        tangent: TangentSpec::Contact,
-        min_steps: 50,
-        max_strain_per_step: 2e-6,
-        relax_ratio: 1e-2,
-        relax_max_steps: 1000,
-        fd_perturbation: 1e-5,
-    };
+    let settings = default_settings();
     let s0 = rve.stress_voigt();
     let mut deformed = rve.clone();
     let de = -2.5e-3;

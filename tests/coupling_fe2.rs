@@ -2,6 +2,9 @@
 //!
 //! Tiny RVEs (a few dozen spheres) keep each test well under a minute.
 
+mod common_couple;
+
+use common_couple::{assert_same_files, read};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -197,37 +200,18 @@ rve_snapshots = [0]
     file
 }
 
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// convergence.csv without its timing column (CPU seconds differ run to run).
-fn convergence_without_time(path: &Path) -> String {
-    String::from_utf8(read(path))
-        .expect("utf8")
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_owned())
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
 fn assert_same_results(a: &Path, b: &Path, what: &str) {
-    for file in [
-        "load_displacement.csv",
-        "stress_strain.csv",
-        "mesh_0002.vtu",
-        "mesh.pvd",
-        "rve_0000_0002.vtp",
-    ] {
-        assert!(
-            read(&a.join(file)) == read(&b.join(file)),
-            "{what}: {file} differs"
-        );
-    }
-    assert_eq!(
-        convergence_without_time(&a.join("convergence.csv")),
-        convergence_without_time(&b.join("convergence.csv")),
-        "{what}: convergence.csv differs"
+    assert_same_files(
+        a,
+        b,
+        &[
+            "load_displacement.csv",
+            "stress_strain.csv",
+            "mesh_0002.vtu",
+            "mesh.pvd",
+            "rve_0000_0002.vtp",
+        ],
+        what,
     );
 }
 

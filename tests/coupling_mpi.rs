@@ -18,6 +18,9 @@
 //! Without `mpirun` it is skipped with a message, except when the
 //! environment variable `CI` is set (the CI installs Open MPI): then it fails.
 
+mod common_couple;
+
+use common_couple::{assert_same_files, convergence_without_time, read};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -137,19 +140,6 @@ fn fexdem(binary: &Path, args: &[&str]) -> Command {
     c
 }
 
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-/// convergence.csv without its last column (rve_time_s: CPU seconds).
-fn convergence_without_time(dir: &Path) -> Vec<String> {
-    String::from_utf8(read(&dir.join("convergence.csv")))
-        .expect("utf8")
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_owned())
-        .collect()
-}
-
 /// The payload of `checkpoint.json` (format 2: header, `payload_bytes`,
 /// `crc32`, `payload`) without its convergence rows, whose last column is
 /// the measured RVE time; the length and checksum of the file depend on
@@ -171,27 +161,25 @@ fn checkpoint_without_time(dir: &Path) -> serde_json::Value {
 }
 
 fn assert_same_results(reference: &Path, other: &Path, what: &str) {
-    for file in [
-        "load_displacement.csv",
-        "stress_strain.csv",
-        "mesh.pvd",
-        "mesh_0001.vtu",
-        "mesh_0002.vtu",
-        "rve_0000_0002.vtp",
-        "rve_0007_0000.vtp",
-        "rve_0007_0002.vtp",
-    ] {
-        assert!(
-            read(&reference.join(file)) == read(&other.join(file)),
-            "{what}: {file} differs from the threaded run"
-        );
-    }
-    let (a, b) = (
-        convergence_without_time(reference),
-        convergence_without_time(other),
+    assert!(
+        convergence_without_time(reference).len() > 2,
+        "convergence.csv has no iterations"
     );
-    assert!(a.len() > 2, "convergence.csv has no iterations");
-    assert_eq!(a, b, "{what}: convergence.csv (without rve_time_s) differs");
+    assert_same_files(
+        reference,
+        other,
+        &[
+            "load_displacement.csv",
+            "stress_strain.csv",
+            "mesh.pvd",
+            "mesh_0001.vtu",
+            "mesh_0002.vtu",
+            "rve_0000_0002.vtp",
+            "rve_0007_0000.vtp",
+            "rve_0007_0002.vtp",
+        ],
+        what,
+    );
 }
 
 fn scratch_dirs_of_other_ranks() -> Vec<PathBuf> {

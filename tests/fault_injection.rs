@@ -16,6 +16,9 @@
 //! The coupled problem is `tests/data/fault_column.toml` (8 Gauss points
 //! of a 10-sphere RVE, 3 load steps, ~1 s per run).
 
+mod common_couple;
+
+use common_couple::{assert_same_files, read};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
@@ -54,10 +57,6 @@ fn run_ok(args: &[&str]) {
     );
 }
 
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
 fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
 }
@@ -78,15 +77,6 @@ fn result_files(dir: &Path) -> Vec<String> {
     names
 }
 
-fn convergence_without_time(path: &Path) -> String {
-    String::from_utf8(read(path))
-        .expect("utf8")
-        .lines()
-        .map(|l| l.rsplit_once(',').map_or(l, |(head, _)| head).to_owned())
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
 /// The final state: the model (displacements, forces, every RVE) of the
 /// last checkpoint.
 fn final_state(dir: &Path, problem_text: &str) -> serde_json::Value {
@@ -99,17 +89,8 @@ fn assert_same_results(reference: &Path, other: &Path, problem_text: &str, what:
     let files = result_files(reference);
     assert!(files.len() >= 16, "{files:?}");
     assert_eq!(files, result_files(other), "{what}: not the same files");
-    for file in &files {
-        assert!(
-            read(&reference.join(file)) == read(&other.join(file)),
-            "{what}: {file} differs from the uninterrupted run"
-        );
-    }
-    assert_eq!(
-        convergence_without_time(&reference.join("convergence.csv")),
-        convergence_without_time(&other.join("convergence.csv")),
-        "{what}: convergence.csv differs"
-    );
+    let names: Vec<&str> = files.iter().map(String::as_str).collect();
+    assert_same_files(reference, other, &names, what);
     assert!(
         final_state(reference, problem_text) == final_state(other, problem_text),
         "{what}: the final state differs"
