@@ -138,15 +138,25 @@ fn read_stress_strain(file: &Path) -> Vec<State> {
         .collect()
 }
 
-/// The residual (N) of the converged iteration of every load step, in step
-/// order.
+/// The residual (N) with which every load step ended, in step order: its
+/// last converged iteration (a step that was cut converges once per
+/// sub-step, and the state it hands on is that of the last one).
 fn converged_residuals(file: &Path) -> Vec<f64> {
     let (h, rows) = read_csv(file);
-    let (status, residual) = (column(&h, "status"), column(&h, "residual"));
-    rows.iter()
-        .filter(|r| r[status] == "converged")
-        .map(|r| r[residual].parse().expect("residual"))
-        .collect()
+    let (step, status, residual) = (
+        column(&h, "step"),
+        column(&h, "status"),
+        column(&h, "residual"),
+    );
+    let mut last: Vec<(String, f64)> = Vec::new();
+    for r in rows.iter().filter(|r| r[status] == "converged") {
+        let value = r[residual].parse().expect("residual");
+        match last.last_mut() {
+            Some((s, v)) if *s == r[step] => *v = value,
+            _ => last.push((r[step].clone(), value)),
+        }
+    }
+    last.into_iter().map(|(_, v)| v).collect()
 }
 
 /// The Gauss-point increment control of the problem's RVE material.

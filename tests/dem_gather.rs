@@ -9,7 +9,8 @@ mod common_dem;
 
 use common_dem::*;
 use fexdem::dem::boundary::wall::{Wall, WallMotion};
-use fexdem::dem::material::Damping;
+use fexdem::dem::material::{Damping, Material};
+use fexdem::dem::particles::ParticleSeed;
 use fexdem::dem::system::DemSystem;
 use nalgebra::Vector3;
 
@@ -20,6 +21,33 @@ const R: f64 = 1e-3;
 /// moves down, under gravity, with friction: many touching and some skin
 /// pairs, wall contacts on every face after a while.
 fn packed_box() -> DemSystem {
+    let (seeds, (lx, ly, lz)) = lattice();
+    let walls = vec![
+        fixed_wall(Vector3::zeros(), Vector3::x()),
+        fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
+        fixed_wall(Vector3::zeros(), Vector3::y()),
+        fixed_wall(Vector3::new(0.0, ly, 0.0), -Vector3::y()),
+        fixed_wall(Vector3::zeros(), Vector3::z()),
+        Wall::new(
+            Vector3::new(0.0, 0.0, lz),
+            -Vector3::z(),
+            0,
+            WallMotion::Velocity(Vector3::new(0.0, 0.0, -0.02)),
+        ),
+    ];
+    let mut s = system(friction_material(), &seeds, walls, 2e-8);
+    s.gravity = Vector3::new(0.0, 0.0, -9.81);
+    s
+}
+
+fn friction_material() -> Material {
+    let mut material = quartz(Damping::Ratio(0.2));
+    material.friction = 0.5;
+    material
+}
+
+/// The jittered lattice of [`packed_box`] and the box's edge lengths (m).
+fn lattice() -> (Vec<ParticleSeed>, (f64, f64, f64)) {
     let pitch = 1.99 * R;
     let (nx, ny, nz) = (6, 5, 10);
     let mut seeds = Vec::new();
@@ -35,25 +63,8 @@ fn packed_box() -> DemSystem {
             }
         }
     }
-    let (lx, ly, lz) = (nx as f64 * pitch, ny as f64 * pitch, nz as f64 * pitch);
-    let walls = vec![
-        fixed_wall(Vector3::zeros(), Vector3::x()),
-        fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
-        fixed_wall(Vector3::zeros(), Vector3::y()),
-        fixed_wall(Vector3::new(0.0, ly, 0.0), -Vector3::y()),
-        fixed_wall(Vector3::zeros(), Vector3::z()),
-        Wall::new(
-            Vector3::new(0.0, 0.0, lz),
-            -Vector3::z(),
-            0,
-            WallMotion::Velocity(Vector3::new(0.0, 0.0, -0.02)),
-        ),
-    ];
-    let mut material = quartz(Damping::Ratio(0.2));
-    material.friction = 0.5;
-    let mut s = system(material, &seeds, walls, 2e-8);
-    s.gravity = Vector3::new(0.0, 0.0, -9.81);
-    s
+    let lengths = (nx as f64 * pitch, ny as f64 * pitch, nz as f64 * pitch);
+    (seeds, lengths)
 }
 
 /// Per-particle forces, per-particle torques and per-wall forces.
@@ -160,4 +171,57 @@ fn gather_is_bit_identical_for_one_and_two_threads() {
         })
     };
     assert_eq!(forces(1), forces(2));
+}
+
+/// The pair loop of a sphere-only system (two passes: which pairs touch,
+/// then the law on those) and the general one-pass loop, which a system
+/// takes as soon as it holds an ellipsoid, give the same forces and
+/// trajectories bit for bit on sphere pairs: the same lattice is run once
+/// alone and once with an ellipsoid far away that touches nothing. The
+/// lattice overlaps slightly and flies apart, so contacts are made, kept
+/// and ended on the way.
+#[test]
+fn sphere_fast_path_equals_the_general_pair_loop() {
+    let (seeds, (lx, ly, lz)) = lattice();
+    let material = friction_material();
+    let alone = system(material.clone(), &seeds, Vec::new(), 2e-8);
+    let mut particles = alone.particles.clone();
+    let far = seed(
+        Vector3::new(3.0 * lx, 3.0 * ly, 3.0 * lz),
+        R,
+        Vector3::zeros(),
+    );
+    particles
+        .push_ellipsoid(&far, Vector3::new(R, 0.8 * R, 0.6 * R), material.density)
+        .unwrap();
+    let with_ellipsoid = DemSystem::new(particles, vec![material], Vec::new(), 2e-8);
+    let run = |mut s: DemSystem| {
+        let (mut ended, mut most) = (0usize, 0usize);
+        let mut touching_before = 0usize;
+        for _ in 0..2000 {
+            s.step().unwrap();
+            let touching = s.contacts.touching();
+            ended += touching_before.saturating_sub(touching);
+            most = most.max(touching);
+            touching_before = touching;
+        }
+        let n = seeds_len();
+        let bits = s.particles.position[..n]
+            .iter()
+            .chain(&s.particles.force[..n])
+            .chain(&s.particles.torque[..n])
+            .flat_map(|x| x.map(f64::to_bits).data.0[0])
+            .collect::<Vec<_>>();
+        (bits, s.contacts.touching(), ended, most)
+    };
+    let (fast, touching, ended, most) = run(alone);
+    let (general, touching_general, _, _) = run(with_ellipsoid);
+    assert!(most > 300, "at most {most} touching pairs");
+    assert!(ended > 100, "{ended} contacts ended");
+    assert_eq!(touching, touching_general);
+    assert!(fast == general, "the two pair loops differ");
+}
+
+fn seeds_len() -> usize {
+    lattice().0.len()
 }

@@ -588,6 +588,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         wall_results: Vec::new(),
         wall_energy: Vec::new(),
         wall_touching: Vec::new(),
+        near_walls: Default::default(),
         bodies: Vec::new(),
         gather_scratch: Default::default(),
         drift_pending: false,

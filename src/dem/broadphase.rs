@@ -76,6 +76,12 @@ impl NeighbourList {
         }
     }
 
+    /// The positions of the last build (m), from which no particle has
+    /// moved more than half the skin while [`Self::needs_rebuild`] is false.
+    pub fn reference_positions(&self) -> &[Vector3<f64>] {
+        &self.reference_position
+    }
+
     /// True when some particle has moved more than half the skin since the
     /// last build (or the list was never built).
     pub fn needs_rebuild(&self, position: &[Vector3<f64>]) -> bool {

@@ -68,6 +68,9 @@ const FIXED_POINT_ITERATIONS: usize = 30;
 pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f64) {
     let decay = (1.0 - 0.5 * alpha * dt) / (1.0 + 0.5 * alpha * dt);
     let gain = dt / (1.0 + 0.5 * alpha * dt);
+    // Reciprocals once, so a particle's update has one division (1/m),
+    // not a dozen: the divider is the slowest unit of the core.
+    let inv_dt = 1.0 / dt;
     let Particles {
         velocity,
         angular_velocity,
@@ -97,13 +100,13 @@ pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f6
                     alpha_dot[k] = Vector3::zeros();
                     continue;
                 }
-                let v_new = v[k] * decay + (force[i] / mass[i] + gravity) * gain;
-                a[k] = (v_new - v[k]) / dt;
+                let v_new = v[k] * decay + (force[i] * (1.0 / mass[i]) + gravity) * gain;
+                a[k] = (v_new - v[k]) * inv_dt;
                 v[k] = v_new;
                 match shape[i] {
                     ParticleShape::Sphere => {
                         let w_new = w[k] * decay + torque[i].component_div(&inertia[i]) * gain;
-                        alpha_dot[k] = (w_new - w[k]) / dt;
+                        alpha_dot[k] = (w_new - w[k]) * inv_dt;
                         w[k] = w_new;
                     }
                     ParticleShape::Ellipsoid => {
@@ -252,7 +255,9 @@ fn turn_orientations(particles: &mut Particles, dt: f64) {
         .for_each(|(q, w)| {
             let turn = w * dt;
             if turn.norm_squared() > 0.0 {
-                *q = UnitQuaternion::new_normalize((rotation_of(&turn) * *q).into_inner());
+                let turned = (rotation_of(&turn) * *q).into_inner();
+                // Renormalised by one division and four products.
+                *q = UnitQuaternion::new_unchecked(turned * (1.0 / turned.norm()));
             }
         });
 }

@@ -20,19 +20,18 @@
 //! evaluation into `poses`, which is allocated once.
 
 use super::boundary::load::AppliedLoad;
+use super::boundary::near_walls::NearWalls;
 use super::boundary::periodic::PeriodicCell;
 use super::boundary::wall::{Wall, WallMotion};
 use super::broadphase::NeighbourList;
-use super::contact::body::{effective_mass, refresh_bodies, ContactBody};
+use super::contact::body::{refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
-use super::contact::sphere::sphere_sphere;
 use super::contact::{ContactEnergy, PairContacts, PairResult};
-use super::ellipsoid::{
-    ellipsoid_contact, ellipsoid_plane_contact, may_touch, ContactResult, EllipsoidPose,
-};
+use super::ellipsoid::{ellipsoid_plane_contact, EllipsoidPose};
 use super::energy::EnergyAudit;
 use super::integrate;
 use super::material::{Material, PairLaw};
+use super::pair_loop::{safe_overlap, PairLoop, PairSlots, PAIR_CHUNK};
 use super::particles::{ParticleShape, Particles};
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
@@ -43,9 +42,6 @@ pub const MAX_OVERLAP_RATIO: f64 = 0.05;
 /// The time step may not exceed this fraction of the critical step
 /// 2 sqrt(m*/k_n) of the stiffest live contact (DESIGN.md).
 pub const CRITICAL_STEP_FRACTION: f64 = 0.3;
-
-/// Pairs per parallel task in the force loop.
-const PAIR_CHUNK: usize = 2048;
 
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub struct DemSystem {
@@ -80,6 +76,10 @@ pub struct DemSystem {
     /// Bit w of particle i set while wall slot `i * n_walls + w` touches.
     #[serde(skip)]
     pub wall_touching: Vec<u64>,
+    /// The walls each particle may touch until the neighbour list or a
+    /// wall moves on (`boundary::near_walls`).
+    #[serde(skip)]
+    pub near_walls: NearWalls,
     /// The particles packed for the pair loop, refreshed every evaluation.
     #[serde(skip)]
     pub bodies: Vec<ContactBody>,
@@ -401,14 +401,6 @@ impl DemSystem {
     /// pair in list order, whatever the thread count).
     fn pair_forces(&mut self) -> Result<()> {
         refresh_bodies(&self.particles, &mut self.bodies);
-        let bodies = &self.bodies;
-        let poses = &self.poses;
-        let n_materials = self.materials.len();
-        let laws = &self.pair_laws;
-        let dt = self.dt;
-        let (pi, pj) = (&self.neighbours.pair_i, &self.neighbours.pair_j);
-        let shifts = &self.neighbours.pair_shift;
-        let cell = self.periodic.as_ref();
         let pairs = self.contacts.history.len();
         if self.contacts.warm_normal.len() != pairs {
             self.contacts.warm_normal = vec![Vector3::zeros(); pairs];
@@ -417,7 +409,23 @@ impl DemSystem {
             self.contacts.energy = vec![ContactEnergy::default(); pairs];
         }
         self.contacts.ensure_touching_flags();
-        let record_energy = !self.energy.disabled;
+        let pair_loop = PairLoop {
+            bodies: &self.bodies,
+            poses: &self.poses,
+            pair_i: &self.neighbours.pair_i,
+            pair_j: &self.neighbours.pair_j,
+            shifts: &self.neighbours.pair_shift,
+            cell: self.periodic.as_ref(),
+            laws: &self.pair_laws,
+            n_materials: self.materials.len(),
+            semi_axes: &self.particles.semi_axes,
+            safe_overlap: safe_overlap(&self.particles.semi_axes),
+            dt: self.dt,
+            record_energy: !self.energy.disabled,
+        };
+        let summaries = &mut self.gather_scratch.pairs;
+        summaries.clear();
+        summaries.resize(pairs.div_ceil(PAIR_CHUNK), GatherSummary::default());
         let failure = self
             .contacts
             .history
@@ -426,84 +434,20 @@ impl DemSystem {
             .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.energy.par_chunks_mut(PAIR_CHUNK))
             .zip(self.contacts.touching.par_chunks_mut(PAIR_CHUNK))
+            .zip(summaries.par_iter_mut())
             .enumerate()
-            .filter_map(|(c, ((((history, warm), result), energy), touching))| {
-                let base = c * PAIR_CHUNK;
-                for k in 0..history.len() {
-                    let (i, j) = (pi[base + k] as usize, pj[base + k] as usize);
-                    let (a, b) = (&bodies[i], &bodies[j]);
-                    // Periodic: j's image `x_j + h n` and the branch to it.
-                    let offset = cell.map(|c| c.image_offset(&shifts[base + k]));
-                    let branch = match offset {
-                        Some(offset) => b.position + offset - a.position,
-                        None => b.position - a.position,
+            .filter_map(
+                |(c, (((((history, warm), result), energy), touching), summary))| {
+                    let slots = PairSlots {
+                        history,
+                        warm,
+                        result,
+                        energy,
+                        touching,
                     };
-                    let geometry = if a.sphere && b.sphere {
-                        sphere_pair(a, b, branch)
-                    } else {
-                        let mut pose_j = poses[j];
-                        if let Some(offset) = offset {
-                            pose_j.center += offset;
-                        }
-                        match ellipsoid_pair(&poses[i], &pose_j, &warm[k]) {
-                            Ok(g) => g,
-                            Err(reason) => return Some((base + k, i, j, reason)),
-                        }
-                    };
-                    let Some(g) = geometry else {
-                        // Most listed pairs are skin pairs that stay apart:
-                        // clear their slots once, not every step.
-                        if touching[k] || history[k] != Vector3::zeros() {
-                            history[k] = Vector3::zeros();
-                            warm[k] = Vector3::zeros();
-                            result[k] = PairResult::default();
-                            touching[k] = false;
-                        }
-                        continue;
-                    };
-                    let (arm_i, arm_j) = (g.arm_i, g.arm_j);
-                    let velocity_i = a.velocity + a.angular_velocity.cross(&arm_i);
-                    let velocity_j = b.velocity + b.angular_velocity.cross(&arm_j);
-                    let mass_effective = effective_mass(a, b);
-                    // Periodic: fluctuating velocities plus the affine L l.
-                    let relative_velocity = match cell {
-                        Some(c) => velocity_j - velocity_i + c.velocity_gradient * branch,
-                        None => velocity_j - velocity_i,
-                    };
-                    let kinematics = ContactKinematics {
-                        overlap: g.overlap,
-                        normal: g.normal,
-                        relative_velocity,
-                        radius_effective: g.radius_effective,
-                        mass_effective,
-                        previous_overlap: result[k].overlap,
-                    };
-                    let law = &laws[a.material as usize * n_materials + b.material as usize];
-                    let f = hertz_mindlin(&kinematics, law, &mut history[k], dt);
-                    warm[k] = if g.from_narrow_phase {
-                        g.normal
-                    } else {
-                        Vector3::zeros()
-                    };
-                    result[k] = PairResult {
-                        force: f.force,
-                        torque_i: arm_i.cross(&f.force),
-                        torque_j: arm_j.cross(&(-f.force)),
-                        overlap: g.overlap,
-                        normal_force: f.normal_force,
-                        tangential_force: f.tangential_force,
-                        normal_stiffness: f.normal_stiffness,
-                        mass_effective,
-                        point: g.point,
-                        normal: g.normal,
-                    };
-                    touching[k] = true;
-                    if record_energy {
-                        energy[k] = f.energy();
-                    }
-                }
-                None
-            })
+                    pair_loop.chunk(c * PAIR_CHUNK, slots, summary)
+                },
+            )
             .min_by_key(|failure| failure.0);
         match failure {
             None => Ok(()),
@@ -530,6 +474,24 @@ impl DemSystem {
         if self.wall_energy.len() != self.wall_results.len() {
             self.wall_energy = vec![ContactEnergy::default(); self.wall_results.len()];
         }
+        // The near-wall marks need the displacement bound of the plain
+        // neighbour list; in a periodic cell every particle visits every wall.
+        let skin = self.neighbours.skin;
+        let builds = self.neighbours.builds;
+        let near = if self.periodic.is_none() {
+            if !self.near_walls.is_valid(&self.walls, builds, n, skin) {
+                self.near_walls.rebuild(
+                    &self.walls,
+                    self.neighbours.reference_positions(),
+                    &self.particles.radius,
+                    builds,
+                    skin,
+                );
+            }
+            Some(&self.near_walls.near)
+        } else {
+            None
+        };
         let p = &self.particles;
         let poses = &self.poses;
         let walls = &self.walls;
@@ -546,6 +508,11 @@ impl DemSystem {
             .for_each(|(c, (((history, result), energy), touching))| {
                 for (offset, touching) in touching.iter_mut().enumerate() {
                     let i = c * WALL_CHUNK + offset;
+                    // Most particles are far from every wall (`near_walls`).
+                    let near = near.map_or(u64::MAX, |near| near[i]);
+                    if near | *touching == 0 {
+                        continue;
+                    }
                     let slots = offset * n_walls..(offset + 1) * n_walls;
                     let (history, result, energy) = (
                         &mut history[slots.clone()],
@@ -603,7 +570,8 @@ impl DemSystem {
     }
 
     /// Gather the pair, wall and load results onto the particles, and
-    /// check overlaps and the stable time step on the way.
+    /// check overlaps and the stable time step (pair contacts were noted by
+    /// the pair loop, wall contacts are noted here).
     ///
     /// In parallel over chunks of particles, each particle summing its own
     /// contacts in list order (pairs where it is the second body, then
@@ -626,18 +594,11 @@ impl DemSystem {
             .resize(n_chunks * n_walls.max(1), WallSums::default());
         let neighbours = &self.neighbours;
         let results = &self.contacts.result;
-        let touching = &self.contacts.touching;
         let wall_results = &self.wall_results;
         let wall_touching = &self.wall_touching;
         let p = &mut self.particles;
         let semi_axes = &p.semi_axes;
-        // No overlap below this can trip the guard (the smallest semi-axis
-        // of all particles): one compare per contact in the common case.
-        let safe_overlap = MAX_OVERLAP_RATIO
-            * semi_axes
-                .iter()
-                .map(|a| a.min())
-                .fold(f64::INFINITY, f64::min);
+        let safe_overlap = safe_overlap(semi_axes);
         p.force
             .par_chunks_mut(GATHER_CHUNK)
             .zip(p.torque.par_chunks_mut(GATHER_CHUNK))
@@ -648,30 +609,24 @@ impl DemSystem {
                 for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
                     let m = c * GATHER_CHUNK + offset;
                     let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
+                    // A pair that does not touch holds a zero result
+                    // (`PairContacts` invariant): adding it changes no bit,
+                    // and the loops have no data-dependent branch.
                     for &k in neighbours.pairs_as_second(m) {
-                        if touching[k as usize] {
-                            let r = &results[k as usize];
-                            sum_f -= r.force;
-                            sum_t += r.torque_j;
-                        }
+                        let r = &results[k as usize];
+                        sum_f -= r.force;
+                        sum_t += r.torque_j;
                     }
-                    for k in neighbours.pairs_as_first(m) {
-                        if !touching[k] {
-                            continue;
-                        }
-                        let r = &results[k];
-                        if r.overlap > safe_overlap && summary.excessive_pair.is_none() {
-                            let j = neighbours.pair_j[k] as usize;
-                            let smaller = semi_axes[m].min().min(semi_axes[j].min());
-                            if r.overlap > MAX_OVERLAP_RATIO * smaller {
-                                summary.excessive_pair = Some(k);
-                            }
-                        }
-                        summary.note_pair(r, k);
+                    for r in &results[neighbours.pairs_as_first(m)] {
                         sum_f += r.force;
                         sum_t += r.torque_i;
                     }
                     let touching = wall_touching.get(m).copied().unwrap_or(0);
+                    if touching == 0 {
+                        *f = sum_f;
+                        *t = sum_t;
+                        continue;
+                    }
                     for (w, sums) in wall_sums.iter_mut().enumerate().take(n_walls) {
                         if touching & wall_bit(w) == 0 {
                             continue;
@@ -713,9 +668,13 @@ impl DemSystem {
                 wall.contacts += sums.contacts;
             }
         }
+        // The pair chunks' findings with the gather's (first index,
+        // stiffest with the lowest index of equals: the same in any order
+        // of combination).
         let summary = scratch
-            .chunks
+            .pairs
             .iter()
+            .chain(&scratch.chunks)
             .fold(GatherSummary::default(), |a, b| a.then(b));
         self.check_gathered(&summary)
     }
@@ -748,7 +707,7 @@ impl DemSystem {
             )));
         }
         // Pairs first: a wall contact is the stiffest only when strictly stiffer.
-        let stiffest = match (summary.stiffest_pair, summary.stiffest_wall) {
+        let stiffest = match (summary.stiffest_pair.found(), summary.stiffest_wall.found()) {
             (Some(a), Some(b)) if b.0 > a.0 => Some((b, false)),
             (Some(a), _) => Some((a, true)),
             (None, Some(b)) => Some((b, false)),
@@ -784,16 +743,41 @@ impl DemSystem {
     fn check_state(&self) -> Result<()> {
         let p = &self.particles;
         let (lower, upper) = self.domain;
-        let bad = (0..p.len()).into_par_iter().find_first(|&i| {
-            let x = &p.position[i];
-            let v = &p.velocity[i];
+        // A periodic cell has no outside: positions are wrapped.
+        let bounded = self.periodic.is_none();
+        let is_bad = |x: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>| {
             // A NaN or Inf in any component makes the sum non-finite.
-            let finite = (x.sum() + v.sum() + p.angular_velocity[i].sum()).is_finite();
-            // A periodic cell has no outside: positions are wrapped.
-            let outside =
-                self.periodic.is_none() && (0..3).any(|k| x[k] < lower[k] || x[k] > upper[k]);
-            !finite || outside
-        });
+            let finite = (x.sum() + v.sum() + w.sum()).is_finite();
+            let inside = (x.x >= lower.x)
+                & (x.x <= upper.x)
+                & (x.y >= lower.y)
+                & (x.y <= upper.y)
+                & (x.z >= lower.z)
+                & (x.z <= upper.z);
+            !finite | (bounded & !inside)
+        };
+        // The first bad particle of each chunk (a plain loop without a
+        // branch per particle until one is found), then the first chunk's.
+        let bad = p
+            .position
+            .par_chunks(CHECK_CHUNK)
+            .zip(p.velocity.par_chunks(CHECK_CHUNK))
+            .zip(p.angular_velocity.par_chunks(CHECK_CHUNK))
+            .enumerate()
+            .filter_map(|(c, ((x, v), w))| {
+                let any = x
+                    .iter()
+                    .zip(v)
+                    .zip(w)
+                    .fold(false, |any, ((x, v), w)| any | is_bad(x, v, w));
+                if !any {
+                    return None;
+                }
+                (0..x.len())
+                    .find(|&k| is_bad(&x[k], &v[k], &w[k]))
+                    .map(|k| c * CHECK_CHUNK + k)
+            })
+            .min();
         if let Some(i) = bad {
             let x = p.position[i];
             let cause = if x.iter().chain(p.velocity[i].iter()).all(|c| c.is_finite()) {
@@ -931,6 +915,8 @@ impl DemSystem {
 
 /// Particles per parallel task of the force gather.
 const GATHER_CHUNK: usize = 1024;
+/// Particles per parallel task of the state check.
+const CHECK_CHUNK: usize = 4096;
 /// Particles per parallel task of the particle–wall loop.
 const WALL_CHUNK: usize = 1024;
 
@@ -938,29 +924,66 @@ const WALL_CHUNK: usize = 1024;
 /// contacts (in list / slot order) beyond the overlap guard, and the
 /// stiffest contacts by k_n / m* with their index (the first of equals).
 #[derive(Clone, Copy, Debug, Default)]
-struct GatherSummary {
-    excessive_pair: Option<usize>,
+pub(crate) struct GatherSummary {
+    pub(crate) excessive_pair: Option<usize>,
     excessive_wall: Option<usize>,
-    stiffest_pair: Option<(f64, usize)>,
-    stiffest_wall: Option<(f64, usize)>,
+    stiffest_pair: Stiffest,
+    stiffest_wall: Stiffest,
+}
+
+/// The stiffest contact seen so far: its k_n / m* (1/s²) and index;
+/// `(0, usize::MAX)` while none is seen, so a zero result (a pair that does
+/// not touch) never beats it and the gather needs no branch on touching.
+#[derive(Clone, Copy, Debug)]
+struct Stiffest {
+    ratio: f64,
+    index: usize,
+}
+
+impl Default for Stiffest {
+    fn default() -> Self {
+        Stiffest {
+            ratio: 0.0,
+            index: usize::MAX,
+        }
+    }
+}
+
+impl Stiffest {
+    /// Keep contact `index` when its k_n / m* beats the best so far
+    /// (compared as k_n > best · m*: no division per contact).
+    #[inline]
+    fn note(&mut self, r: &PairResult, index: usize) {
+        if r.normal_stiffness > self.ratio * r.mass_effective {
+            *self = Stiffest {
+                ratio: r.normal_stiffness / r.mass_effective,
+                index,
+            };
+        }
+    }
+
+    /// The stiffer of two (the lower index of equals).
+    fn stiffer(self, other: Stiffest) -> Stiffest {
+        if other.ratio > self.ratio || (other.ratio == self.ratio && other.index < self.index) {
+            other
+        } else {
+            self
+        }
+    }
+
+    /// `(k_n / m*, index)`, or `None` when no contact was seen.
+    fn found(self) -> Option<(f64, usize)> {
+        (self.index != usize::MAX).then_some((self.ratio, self.index))
+    }
 }
 
 impl GatherSummary {
-    fn note_pair(&mut self, r: &PairResult, k: usize) {
-        Self::note(&mut self.stiffest_pair, r, k);
+    pub(crate) fn note_pair(&mut self, r: &PairResult, k: usize) {
+        self.stiffest_pair.note(r, k);
     }
 
     fn note_wall(&mut self, r: &PairResult, slot: usize) {
-        Self::note(&mut self.stiffest_wall, r, slot);
-    }
-
-    /// Keep contact `index` when its k_n / m* beats the best so far
-    /// (compared as k_n > best · m*, m* > 0: no division per contact).
-    #[inline]
-    fn note(best: &mut Option<(f64, usize)>, r: &PairResult, index: usize) {
-        if best.is_none_or(|b| r.normal_stiffness > b.0 * r.mass_effective) {
-            *best = Some((r.normal_stiffness / r.mass_effective, index));
-        }
+        self.stiffest_wall.note(r, slot);
     }
 
     /// This summary followed by `later` (a chunk of higher particles).
@@ -969,19 +992,11 @@ impl GatherSummary {
             (Some(x), Some(y)) => Some(x.min(y)),
             (x, y) => x.or(y),
         };
-        let stiffer = |a: Option<(f64, usize)>, b: Option<(f64, usize)>| match (a, b) {
-            (Some(x), Some(y)) => Some(if y.0 > x.0 || (y.0 == x.0 && y.1 < x.1) {
-                y
-            } else {
-                x
-            }),
-            (x, y) => x.or(y),
-        };
         GatherSummary {
             excessive_pair: first(self.excessive_pair, later.excessive_pair),
             excessive_wall: first(self.excessive_wall, later.excessive_wall),
-            stiffest_pair: stiffer(self.stiffest_pair, later.stiffest_pair),
-            stiffest_wall: stiffer(self.stiffest_wall, later.stiffest_wall),
+            stiffest_pair: self.stiffest_pair.stiffer(later.stiffest_pair),
+            stiffest_wall: self.stiffest_wall.stiffer(later.stiffest_wall),
         }
     }
 }
@@ -998,44 +1013,11 @@ struct WallSums {
 /// Reused buffers of the force gather (one entry per chunk of particles).
 #[derive(Clone, Debug, Default)]
 pub struct GatherScratch {
+    /// What each chunk of the pair loop found (pair contacts).
+    pairs: Vec<GatherSummary>,
+    /// What each chunk of the gather found (wall contacts).
     chunks: Vec<GatherSummary>,
     walls: Vec<WallSums>,
-}
-
-/// Contact geometry of one pair, whatever the shapes.
-#[derive(Clone, Copy, Debug)]
-struct PairGeometry {
-    overlap: f64,
-    /// Unit normal from i to j.
-    normal: Vector3<f64>,
-    /// Middle of the overlap (m).
-    point: Vector3<f64>,
-    /// Torque arms from the centroids of i and j to `point` (m).
-    arm_i: Vector3<f64>,
-    arm_j: Vector3<f64>,
-    /// Hertz R* (m).
-    radius_effective: f64,
-    /// Resolved by the ellipsoid narrow phase (its normal is a warm start).
-    from_narrow_phase: bool,
-}
-
-/// The sphere fast path: exact overlap, normal i → j, point at the middle
-/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`;
-/// `branch = x_j − x_i` (through the periodic image of j when there is one).
-#[inline]
-fn sphere_pair(a: &ContactBody, b: &ContactBody, branch: Vector3<f64>) -> Option<PairGeometry> {
-    let (ri, rj) = (a.radius, b.radius);
-    let g = sphere_sphere(branch, ri, rj)?;
-    let arm_i = g.normal * (ri - 0.5 * g.overlap);
-    Some(PairGeometry {
-        overlap: g.overlap,
-        normal: g.normal,
-        point: a.position + arm_i,
-        arm_i,
-        arm_j: -g.normal * (rj - 0.5 * g.overlap),
-        radius_effective: ri * rj / (ri + rj),
-        from_narrow_phase: false,
-    })
 }
 
 /// Bit of wall w in a particle's `wall_touching` mask; walls beyond the
@@ -1059,34 +1041,6 @@ fn touching_masks(results: &[PairResult], n: usize, n_walls: usize) -> Vec<u64> 
                 .fold(0u64, |mask, w| mask | wall_bit(w))
         })
         .collect()
-}
-
-/// A pair with an ellipsoid: rejection test, then the narrow phase warm
-/// started from `warm` (zero: cold). `Err` carries the failure reason.
-#[inline]
-fn ellipsoid_pair(
-    a: &EllipsoidPose,
-    b: &EllipsoidPose,
-    warm: &Vector3<f64>,
-) -> std::result::Result<Option<PairGeometry>, super::ellipsoid::ContactFailure> {
-    // a.center, b.center are the particles' centroids at this force instant.
-    if !may_touch(a, b, 0.0) {
-        return Ok(None);
-    }
-    let warm_start = (warm.norm_squared() > 0.0).then_some(*warm);
-    match ellipsoid_contact(a, b, warm_start) {
-        ContactResult::Separated => Ok(None),
-        ContactResult::Touching(c) => Ok(Some(PairGeometry {
-            overlap: c.overlap,
-            normal: c.normal,
-            point: c.point,
-            arm_i: c.point - a.center,
-            arm_j: c.point - b.center,
-            radius_effective: c.radius_effective,
-            from_narrow_phase: true,
-        })),
-        ContactResult::Failed(reason) => Err(reason),
-    }
 }
 
 /// A particle–wall contact: overlap (m), point on the plane (m), torque
@@ -1181,6 +1135,7 @@ impl DemSystem {
             wall_results: Vec::new(),
             wall_energy: Vec::new(),
             wall_touching: Vec::new(),
+            near_walls: NearWalls::default(),
             bodies: Vec::new(),
             gather_scratch: GatherScratch::default(),
             drift_pending: false,

@@ -4,7 +4,10 @@
 //! (same order), the tangential history and this step's results. The force
 //! loop runs in parallel over pairs, each pair writing only its own slots;
 //! the results are then gathered by each particle in pair order (see
-//! `NeighbourList::pairs_of`), so the sums are the same for any thread count.
+//! `NeighbourList::pairs_as_first` / `pairs_as_second`), so the sums are the same for any thread count.
+//! A pair that does not touch holds an all-zero [`PairResult`] (cleared
+//! when its contact ends, zero when it enters the list), so the gather adds
+//! every listed pair without asking whether it touches.
 //!
 //! Layout: [`PairResult`] holds what the step and the stress need (96
 //! bytes per pair); the energy terms of the audit live in a separate
@@ -115,9 +118,18 @@ impl PairContacts {
     }
 
     /// Make `touching` match `result` (after a restart, where it is not
-    /// serialised).
+    /// serialised), and restore the invariant the force gather relies on:
+    /// the result and the history of a pair that does not touch are all
+    /// zeros (so the gather adds every pair without a branch, and the pair
+    /// loop clears only pairs that touched).
     pub fn ensure_touching_flags(&mut self) {
         if self.touching.len() != self.result.len() {
+            for (r, spring) in self.result.iter_mut().zip(&mut self.history) {
+                if r.overlap <= 0.0 {
+                    *r = PairResult::default();
+                    *spring = Vector3::zeros();
+                }
+            }
             self.touching = self.result.iter().map(|r| r.overlap > 0.0).collect();
         }
     }

@@ -1,0 +1,371 @@
+//! The pair loop of a force evaluation: geometry and contact law of every
+//! candidate pair of the neighbour list, in parallel over fixed chunks of
+//! the list, each pair writing only its own slots (history, warm start,
+//! result, energy terms, touching flag).
+//!
+//! A chunk of a sphere-only system takes two passes. Pass 1 decides for
+//! each pair whether the spheres overlap, `|l|² < (r_i + r_j)²`, and lists
+//! the touching ones and the ones whose contact has just ended, without a
+//! branch on the outcome (a listed pair touches or not about as often as a
+//! coin falls, so a branch there is mispredicted half the time). Pass 2
+//! runs the exact sphere geometry and the contact law on the touching
+//! pairs, and clears the ended ones. With ellipsoids every pair is resolved
+//! in one pass (`may_touch`, then the warm-started narrow phase).
+//!
+//! While a result is at hand the loop notes the first pair beyond the
+//! overlap guard and the stiffest pair (by k_n / m*) of its chunk; the
+//! system checks them after the gather.
+
+use super::boundary::periodic::PeriodicCell;
+use super::contact::body::{effective_mass, ContactBody};
+use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
+use super::contact::sphere::sphere_sphere;
+use super::contact::{ContactEnergy, PairResult};
+use super::ellipsoid::{
+    ellipsoid_contact, may_touch, ContactFailure, ContactResult, EllipsoidPose,
+};
+use super::material::PairLaw;
+use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
+use nalgebra::Vector3;
+
+/// Pairs per parallel task in the force loop (fits the u16 slot lists).
+pub const PAIR_CHUNK: usize = 2048;
+
+/// A narrow-phase failure: list index, particles i and j, the reason.
+pub type PairFailure = (usize, usize, usize, ContactFailure);
+
+/// What every chunk of the pair loop reads.
+pub struct PairLoop<'a> {
+    pub bodies: &'a [ContactBody],
+    /// Poses of all particles (empty when all are spheres).
+    pub poses: &'a [EllipsoidPose],
+    pub pair_i: &'a [u32],
+    pub pair_j: &'a [u32],
+    /// Periodic image shift of each pair (empty without a cell).
+    pub shifts: &'a [[i32; 3]],
+    pub cell: Option<&'a PeriodicCell>,
+    /// `laws[a * n_materials + b]`.
+    pub laws: &'a [PairLaw],
+    pub n_materials: usize,
+    pub semi_axes: &'a [Vector3<f64>],
+    /// See [`safe_overlap`].
+    pub safe_overlap: f64,
+    pub dt: f64,
+    pub record_energy: bool,
+}
+
+/// The slots of one chunk of pairs (same length each).
+pub struct PairSlots<'s> {
+    pub history: &'s mut [Vector3<f64>],
+    pub warm: &'s mut [Vector3<f64>],
+    pub result: &'s mut [PairResult],
+    pub energy: &'s mut [ContactEnergy],
+    pub touching: &'s mut [bool],
+}
+
+impl PairLoop<'_> {
+    /// The chunk of pairs starting at list index `base`.
+    pub fn chunk(
+        &self,
+        base: usize,
+        slots: PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) -> Option<PairFailure> {
+        if self.poses.is_empty() {
+            self.sphere_chunk(base, slots, summary);
+            None
+        } else {
+            self.mixed_chunk(base, slots, summary)
+        }
+    }
+
+    /// Two passes over a chunk of sphere pairs (module doc).
+    fn sphere_chunk(&self, base: usize, mut slots: PairSlots<'_>, summary: &mut GatherSummary) {
+        let len = slots.history.len();
+        let (pair_i, pair_j) = (
+            &self.pair_i[base..base + len],
+            &self.pair_j[base..base + len],
+        );
+        let mut touching_slots = [0u16; PAIR_CHUNK];
+        let mut ended_slots = [0u16; PAIR_CHUNK];
+        let (mut touching, mut ended) = (0, 0);
+        for (k, ((&i, &j), &was_touching)) in pair_i
+            .iter()
+            .zip(pair_j)
+            .zip(slots.touching.iter())
+            .enumerate()
+        {
+            let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
+            let (branch, _) = self.branch(base + k, a, b);
+            let reach = a.radius + b.radius;
+            let touches = branch.norm_squared() < reach * reach;
+            touching_slots[touching] = k as u16;
+            touching += touches as usize;
+            ended_slots[ended] = k as u16;
+            ended += (was_touching & !touches) as usize;
+        }
+        for &k in &ended_slots[..ended] {
+            let k = k as usize;
+            clear_pair(
+                &mut slots.history[k],
+                &mut slots.warm[k],
+                &mut slots.result[k],
+            );
+            slots.touching[k] = false;
+        }
+        for &k in &touching_slots[..touching] {
+            let k = k as usize;
+            let (i, j) = (pair_i[k] as usize, pair_j[k] as usize);
+            let (a, b) = (&self.bodies[i], &self.bodies[j]);
+            let (branch, _) = self.branch(base + k, a, b);
+            let g = sphere_pair(a, b, branch).expect("pass 1 found the spheres overlapping");
+            self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
+        }
+    }
+
+    /// One pass over a chunk with ellipsoids (and spheres among them).
+    fn mixed_chunk(
+        &self,
+        base: usize,
+        mut slots: PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) -> Option<PairFailure> {
+        for k in 0..slots.history.len() {
+            let (i, j) = (
+                self.pair_i[base + k] as usize,
+                self.pair_j[base + k] as usize,
+            );
+            let (a, b) = (&self.bodies[i], &self.bodies[j]);
+            let (branch, offset) = self.branch(base + k, a, b);
+            let geometry = if a.sphere && b.sphere {
+                sphere_pair(a, b, branch)
+            } else {
+                let mut pose_j = self.poses[j];
+                pose_j.center += offset;
+                match ellipsoid_pair(&self.poses[i], &pose_j, &slots.warm[k]) {
+                    Ok(g) => g,
+                    Err(reason) => return Some((base + k, i, j, reason)),
+                }
+            };
+            match geometry {
+                Some(g) => {
+                    // The warm start of the next narrow phase (zero for
+                    // a sphere pair, which has none).
+                    slots.warm[k] = if a.sphere && b.sphere {
+                        Vector3::zeros()
+                    } else {
+                        g.normal
+                    };
+                    self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
+                }
+                None if slots.touching[k] => {
+                    clear_pair(
+                        &mut slots.history[k],
+                        &mut slots.warm[k],
+                        &mut slots.result[k],
+                    );
+                    slots.touching[k] = false;
+                }
+                None => {}
+            }
+        }
+        None
+    }
+
+    /// The branch vector of list pair `k` and the periodic image offset of
+    /// j ([`branch_vector_to_image`]).
+    #[inline(always)]
+    fn branch(&self, k: usize, a: &ContactBody, b: &ContactBody) -> (Vector3<f64>, Vector3<f64>) {
+        branch_vector_to_image(self.cell, self.shifts, k, a, b)
+    }
+
+    /// The law on the touching pair in slot `k` (particles `i`, `j`), its
+    /// result noted in `summary`.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn contact(
+        &self,
+        base: usize,
+        k: usize,
+        (i, j): (usize, usize),
+        g: &PairGeometry,
+        branch: Vector3<f64>,
+        slots: &mut PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) {
+        let (a, b) = (&self.bodies[i], &self.bodies[j]);
+        let law = &self.laws[a.material as usize * self.n_materials + b.material as usize];
+        let f = pair_law(
+            a,
+            b,
+            g,
+            branch,
+            self.cell,
+            law,
+            &mut slots.history[k],
+            &mut slots.result[k],
+            self.dt,
+        );
+        let r = &slots.result[k];
+        if r.overlap > self.safe_overlap && summary.excessive_pair.is_none() {
+            let smaller = self.semi_axes[i].min().min(self.semi_axes[j].min());
+            if r.overlap > MAX_OVERLAP_RATIO * smaller {
+                summary.excessive_pair = Some(base + k);
+            }
+        }
+        summary.note_pair(r, base + k);
+        slots.touching[k] = true;
+        if self.record_energy {
+            slots.energy[k] = f.energy();
+        }
+    }
+}
+
+/// Contact geometry of one pair, whatever the shapes.
+#[derive(Clone, Copy, Debug)]
+struct PairGeometry {
+    overlap: f64,
+    /// Unit normal from i to j.
+    normal: Vector3<f64>,
+    /// Middle of the overlap (m).
+    point: Vector3<f64>,
+    /// Torque arms from the centroids of i and j to `point` (m).
+    arm_i: Vector3<f64>,
+    arm_j: Vector3<f64>,
+    /// Hertz R* (m).
+    radius_effective: f64,
+}
+
+/// The sphere fast path: exact overlap, normal i → j, point at the middle
+/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`;
+/// `branch = x_j − x_i` (through the periodic image of j when there is one).
+#[inline]
+fn sphere_pair(a: &ContactBody, b: &ContactBody, branch: Vector3<f64>) -> Option<PairGeometry> {
+    let (ri, rj) = (a.radius, b.radius);
+    let g = sphere_sphere(branch, ri, rj)?;
+    let arm_i = g.normal * (ri - 0.5 * g.overlap);
+    Some(PairGeometry {
+        overlap: g.overlap,
+        normal: g.normal,
+        point: a.position + arm_i,
+        arm_i,
+        arm_j: -g.normal * (rj - 0.5 * g.overlap),
+        radius_effective: ri * rj / (ri + rj),
+    })
+}
+
+/// The branch vector x_j − x_i of pair `k` and j's periodic image offset
+/// `h n` (zero without a cell), through which the branch runs (m).
+#[inline(always)]
+fn branch_vector_to_image(
+    cell: Option<&PeriodicCell>,
+    shifts: &[[i32; 3]],
+    k: usize,
+    a: &ContactBody,
+    b: &ContactBody,
+) -> (Vector3<f64>, Vector3<f64>) {
+    match cell {
+        Some(c) => {
+            let offset = c.image_offset(&shifts[k]);
+            (b.position + offset - a.position, offset)
+        }
+        None => (b.position - a.position, Vector3::zeros()),
+    }
+}
+
+/// The contact law on one touching pair of bodies `a`, `b` with geometry
+/// `g` (`branch` = x_j − x_i, through the image): advances the tangential
+/// `spring` and overwrites `result` (whose overlap is the previous step's on
+/// entry, which the law's energy terms need). With a periodic cell the
+/// velocities are the fluctuating ones and the affine `L l` is added.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn pair_law(
+    a: &ContactBody,
+    b: &ContactBody,
+    g: &PairGeometry,
+    branch: Vector3<f64>,
+    cell: Option<&PeriodicCell>,
+    law: &PairLaw,
+    spring: &mut Vector3<f64>,
+    result: &mut PairResult,
+    dt: f64,
+) -> ContactForce {
+    let (arm_i, arm_j) = (g.arm_i, g.arm_j);
+    let velocity_i = a.velocity + a.angular_velocity.cross(&arm_i);
+    let velocity_j = b.velocity + b.angular_velocity.cross(&arm_j);
+    let mass_effective = effective_mass(a, b);
+    let relative_velocity = match cell {
+        Some(c) => velocity_j - velocity_i + c.velocity_gradient * branch,
+        None => velocity_j - velocity_i,
+    };
+    let kinematics = ContactKinematics {
+        overlap: g.overlap,
+        normal: g.normal,
+        relative_velocity,
+        radius_effective: g.radius_effective,
+        mass_effective,
+        previous_overlap: result.overlap,
+    };
+    let f = hertz_mindlin(&kinematics, law, spring, dt);
+    *result = PairResult {
+        force: f.force,
+        torque_i: arm_i.cross(&f.force),
+        torque_j: arm_j.cross(&(-f.force)),
+        overlap: g.overlap,
+        normal_force: f.normal_force,
+        tangential_force: f.tangential_force,
+        normal_stiffness: f.normal_stiffness,
+        mass_effective,
+        point: g.point,
+        normal: g.normal,
+    };
+    f
+}
+
+/// Forget the contact of a pair that has come apart: history, warm start
+/// and result back to zero (the gather relies on the zero result).
+#[inline]
+fn clear_pair(history: &mut Vector3<f64>, warm: &mut Vector3<f64>, result: &mut PairResult) {
+    *history = Vector3::zeros();
+    *warm = Vector3::zeros();
+    *result = PairResult::default();
+}
+
+/// No overlap below this can trip the overlap guard: the guard's fraction
+/// of the smallest semi-axis of all particles (m), so the common case costs
+/// one compare per contact.
+pub(super) fn safe_overlap(semi_axes: &[Vector3<f64>]) -> f64 {
+    MAX_OVERLAP_RATIO
+        * semi_axes
+            .iter()
+            .map(|a| a.min())
+            .fold(f64::INFINITY, f64::min)
+}
+
+/// A pair with an ellipsoid: rejection test, then the narrow phase warm
+/// started from `warm` (zero: cold). `Err` carries the failure reason.
+#[inline]
+fn ellipsoid_pair(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    warm: &Vector3<f64>,
+) -> std::result::Result<Option<PairGeometry>, ContactFailure> {
+    // a.center, b.center are the particles' centroids at this force instant.
+    if !may_touch(a, b, 0.0) {
+        return Ok(None);
+    }
+    let warm_start = (warm.norm_squared() > 0.0).then_some(*warm);
+    match ellipsoid_contact(a, b, warm_start) {
+        ContactResult::Separated => Ok(None),
+        ContactResult::Touching(c) => Ok(Some(PairGeometry {
+            overlap: c.overlap,
+            normal: c.normal,
+            point: c.point,
+            arm_i: c.point - a.center,
+            arm_j: c.point - b.center,
+            radius_effective: c.radius_effective,
+        })),
+        ContactResult::Failed(reason) => Err(reason),
+    }
+}
