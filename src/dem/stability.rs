@@ -91,8 +91,12 @@ impl StabilitySums {
 fn normal_mobility(system: &DemSystem, i: usize, arm: &Vector3<f64>, normal: &Vector3<f64>) -> f64 {
     let p = &system.particles;
     let lever = arm.cross(normal);
-    let body = p.orientation[i].inverse_transform_vector(&lever);
     let inertia = p.inertia[i];
+    if inertia.x == inertia.y && inertia.y == inertia.z {
+        // isotropic (a sphere): J⁻¹ = 1/I in every frame
+        return 1.0 / p.mass[i] + lever.norm_squared() / inertia.x;
+    }
+    let body = p.orientation[i].inverse_transform_vector(&lever);
     1.0 / p.mass[i]
         + body.x * body.x / inertia.x
         + body.y * body.y / inertia.y
@@ -140,10 +144,12 @@ fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> St
         &system.pair_laws[p.material[i] * n_materials + p.material[j]]
     };
     let results = &system.contacts.result;
+    let touching = &system.contacts.touching;
+    let is_touching = |k: usize| touching.get(k).copied().unwrap_or(results[k].overlap > 0.0);
     for &k in neighbours.pairs_as_second(m) {
         let k = k as usize;
         let r = &results[k];
-        if r.overlap > 0.0 {
+        if is_touching(k) {
             // the arm of j runs from its image x_i + branch (x_j itself
             // without a periodic cell) to the contact point
             let i = neighbours.pair_i[k] as usize;
@@ -153,12 +159,18 @@ fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> St
     }
     for k in neighbours.pairs_as_first(m) {
         let r = &results[k];
-        if r.overlap > 0.0 {
+        if is_touching(k) {
             add(pair_law(k), r, &(r.point - p.position[m]));
         }
     }
     let n_walls = system.walls.len();
+    // walls this particle does not touch are skipped by its mask (all
+    // walls when the masks are not set up, after a restart)
+    let mask = system.wall_touching.get(m).copied().unwrap_or(u64::MAX);
     for w in 0..n_walls {
+        if mask & (1u64 << w.min(63)) == 0 {
+            continue;
+        }
         let r = &system.wall_results[m * n_walls + w];
         if r.overlap > 0.0 {
             let law = &system.wall_laws[w * n_materials + p.material[m]];
