@@ -31,6 +31,22 @@ use nalgebra::Vector3;
 /// Pairs per parallel task in the force loop (fits the u16 slot lists).
 pub const PAIR_CHUNK: usize = 2048;
 
+/// Touching sphere pairs per batch of the staged law (pass 2).
+const BATCH: usize = 32;
+
+/// One contact of a batch between the two stages of pass 2.
+#[derive(Clone, Copy, Debug, Default)]
+struct Staged {
+    /// Slot in the chunk, and the two particles.
+    k: usize,
+    i: usize,
+    j: usize,
+    /// Index into the pair laws.
+    law: usize,
+    geometry: PairGeometry,
+    motion: PairMotion,
+}
+
 /// A narrow-phase failure: list index, particles i and j, the reason.
 pub type PairFailure = (usize, usize, usize, ContactFailure);
 
@@ -113,13 +129,42 @@ impl PairLoop<'_> {
             );
             slots.touching[k] = false;
         }
-        for &k in &touching_slots[..touching] {
-            let k = k as usize;
-            let (i, j) = (pair_i[k] as usize, pair_j[k] as usize);
-            let (a, b) = (&self.bodies[i], &self.bodies[j]);
-            let (branch, _) = self.branch(base + k, a, b);
-            let g = sphere_pair(a, b, branch).expect("pass 1 found the spheres overlapping");
-            self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
+        // Pass 2 in two stages per batch: geometry and kinematics of every
+        // contact of the batch, then the law on each. Each stage is a short
+        // loop of independent iterations, so the core overlaps the long
+        // dependency chains (square roots, divisions) of several contacts.
+        let mut staged = [Staged::default(); BATCH];
+        for batch in touching_slots[..touching].chunks(BATCH) {
+            for (&k, stage) in batch.iter().zip(staged.iter_mut()) {
+                let k = k as usize;
+                let (i, j) = (pair_i[k] as usize, pair_j[k] as usize);
+                let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                let (branch, _) = self.branch(base + k, a, b);
+                let geometry =
+                    sphere_pair(a, b, branch).expect("pass 1 found the spheres overlapping");
+                let motion = pair_kinematics(a, b, &geometry, branch, self.cell);
+                let law = a.material as usize * self.n_materials + b.material as usize;
+                *stage = Staged {
+                    k,
+                    i,
+                    j,
+                    law,
+                    geometry,
+                    motion,
+                };
+            }
+            for stage in &staged[..batch.len()] {
+                let k = stage.k;
+                let f = pair_result(
+                    &stage.geometry,
+                    &stage.motion,
+                    &self.laws[stage.law],
+                    &mut slots.history[k],
+                    &mut slots.result[k],
+                    self.dt,
+                );
+                self.noted(base, k, (stage.i, stage.j), &f, &mut slots, summary);
+            }
         }
     }
 
@@ -206,6 +251,21 @@ impl PairLoop<'_> {
             &mut slots.result[k],
             self.dt,
         );
+        self.noted(base, k, (i, j), &f, slots, summary);
+    }
+
+    /// After the law on slot `k` (particles `i`, `j`): note the result in
+    /// `summary`, set the touching flag, keep the energy terms.
+    #[inline(always)]
+    fn noted(
+        &self,
+        base: usize,
+        k: usize,
+        (i, j): (usize, usize),
+        f: &ContactForce,
+        slots: &mut PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) {
         let r = &slots.result[k];
         if r.overlap > self.safe_overlap && summary.excessive_pair.is_none() {
             let smaller = self.semi_axes[i].min().min(self.semi_axes[j].min());
@@ -222,7 +282,7 @@ impl PairLoop<'_> {
 }
 
 /// Contact geometry of one pair, whatever the shapes.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 struct PairGeometry {
     overlap: f64,
     /// Unit normal from i to j.
@@ -274,10 +334,8 @@ fn branch_vector_to_image(
 }
 
 /// The contact law on one touching pair of bodies `a`, `b` with geometry
-/// `g` (`branch` = x_j − x_i, through the image): advances the tangential
-/// `spring` and overwrites `result` (whose overlap is the previous step's on
-/// entry, which the law's energy terms need). With a periodic cell the
-/// velocities are the fluctuating ones and the affine `L l` is added.
+/// `g` (`branch` = x_j − x_i, through the image): [`pair_kinematics`], then
+/// [`pair_result`].
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn pair_law(
@@ -291,32 +349,71 @@ fn pair_law(
     result: &mut PairResult,
     dt: f64,
 ) -> ContactForce {
-    let (arm_i, arm_j) = (g.arm_i, g.arm_j);
-    let velocity_i = a.velocity + a.angular_velocity.cross(&arm_i);
-    let velocity_j = b.velocity + b.angular_velocity.cross(&arm_j);
-    let mass_effective = effective_mass(a, b);
+    let motion = pair_kinematics(a, b, g, branch, cell);
+    pair_result(g, &motion, law, spring, result, dt)
+}
+
+/// How the two bodies of a touching pair move at the contact.
+#[derive(Clone, Copy, Debug, Default)]
+struct PairMotion {
+    /// Velocity of j's material point at the contact minus i's (m/s); with
+    /// a periodic cell the velocities are the fluctuating ones and the
+    /// affine `L l` is added.
+    relative_velocity: Vector3<f64>,
+    /// Effective mass m* (kg).
+    mass_effective: f64,
+}
+
+#[inline(always)]
+fn pair_kinematics(
+    a: &ContactBody,
+    b: &ContactBody,
+    g: &PairGeometry,
+    branch: Vector3<f64>,
+    cell: Option<&PeriodicCell>,
+) -> PairMotion {
+    let velocity_i = a.velocity + a.angular_velocity.cross(&g.arm_i);
+    let velocity_j = b.velocity + b.angular_velocity.cross(&g.arm_j);
     let relative_velocity = match cell {
         Some(c) => velocity_j - velocity_i + c.velocity_gradient * branch,
         None => velocity_j - velocity_i,
     };
+    PairMotion {
+        relative_velocity,
+        mass_effective: effective_mass(a, b),
+    }
+}
+
+/// The law on a touching pair: advances the tangential `spring` and
+/// overwrites `result` (whose overlap is the previous step's on entry,
+/// which the law's energy terms need).
+#[inline(always)]
+fn pair_result(
+    g: &PairGeometry,
+    motion: &PairMotion,
+    law: &PairLaw,
+    spring: &mut Vector3<f64>,
+    result: &mut PairResult,
+    dt: f64,
+) -> ContactForce {
     let kinematics = ContactKinematics {
         overlap: g.overlap,
         normal: g.normal,
-        relative_velocity,
+        relative_velocity: motion.relative_velocity,
         radius_effective: g.radius_effective,
-        mass_effective,
+        mass_effective: motion.mass_effective,
         previous_overlap: result.overlap,
     };
     let f = hertz_mindlin(&kinematics, law, spring, dt);
     *result = PairResult {
         force: f.force,
-        torque_i: arm_i.cross(&f.force),
-        torque_j: arm_j.cross(&(-f.force)),
+        torque_i: g.arm_i.cross(&f.force),
+        torque_j: g.arm_j.cross(&(-f.force)),
         overlap: g.overlap,
         normal_force: f.normal_force,
         tangential_force: f.tangential_force,
         normal_stiffness: f.normal_stiffness,
-        mass_effective,
+        mass_effective: motion.mass_effective,
         point: g.point,
         normal: g.normal,
     };

@@ -9,8 +9,8 @@
 //! when its contact ends, zero when it enters the list), so the gather adds
 //! every listed pair without asking whether it touches.
 //!
-//! Layout: [`PairResult`] holds what the step and the stress need (96
-//! bytes per pair); the energy terms of the audit live in a separate
+//! Layout: [`PairResult`] holds what the step and the stress need (160
+//! bytes per pair, 20 numbers); the energy terms (40 bytes) of the audit live in a separate
 //! [`ContactEnergy`] array, written only while the audit is on, so a run
 //! without it does not stream them through memory every step.
 
