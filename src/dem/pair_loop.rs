@@ -27,6 +27,7 @@ use super::ellipsoid::{
 use super::material::PairLaw;
 use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
 use nalgebra::Vector3;
+use rayon::prelude::*;
 
 /// Pairs per parallel task in the force loop (fits the u16 slot lists).
 pub const PAIR_CHUNK: usize = 2048;
@@ -431,13 +432,16 @@ fn clear_pair(history: &mut Vector3<f64>, warm: &mut Vector3<f64>, result: &mut 
 
 /// No overlap below this can trip the overlap guard: the guard's fraction
 /// of the smallest semi-axis of all particles (m), so the common case costs
-/// one compare per contact.
+/// one compare per contact. (The minimum does not depend on the order in
+/// which it is taken, so the parallel reduction gives the same number for
+/// any thread count.)
 pub(super) fn safe_overlap(semi_axes: &[Vector3<f64>]) -> f64 {
     MAX_OVERLAP_RATIO
         * semi_axes
-            .iter()
+            .par_iter()
+            .with_min_len(4096)
             .map(|a| a.min())
-            .fold(f64::INFINITY, f64::min)
+            .reduce(|| f64::INFINITY, f64::min)
 }
 
 /// A pair with an ellipsoid: rejection test, then the narrow phase warm

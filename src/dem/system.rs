@@ -409,6 +409,7 @@ impl DemSystem {
             self.contacts.energy = vec![ContactEnergy::default(); pairs];
         }
         self.contacts.ensure_touching_flags();
+        self.gather_scratch.safe_overlap = safe_overlap(&self.particles.semi_axes);
         let pair_loop = PairLoop {
             bodies: &self.bodies,
             poses: &self.poses,
@@ -419,7 +420,7 @@ impl DemSystem {
             laws: &self.pair_laws,
             n_materials: self.materials.len(),
             semi_axes: &self.particles.semi_axes,
-            safe_overlap: safe_overlap(&self.particles.semi_axes),
+            safe_overlap: self.gather_scratch.safe_overlap,
             dt: self.dt,
             record_energy: !self.energy.disabled,
         };
@@ -598,7 +599,7 @@ impl DemSystem {
         let wall_touching = &self.wall_touching;
         let p = &mut self.particles;
         let semi_axes = &p.semi_axes;
-        let safe_overlap = safe_overlap(semi_axes);
+        let safe_overlap = scratch.safe_overlap;
         p.force
             .par_chunks_mut(GATHER_CHUNK)
             .zip(p.torque.par_chunks_mut(GATHER_CHUNK))
@@ -1017,6 +1018,8 @@ pub struct GatherScratch {
     pairs: Vec<GatherSummary>,
     /// What each chunk of the gather found (wall contacts).
     chunks: Vec<GatherSummary>,
+    /// This evaluation's `pair_loop::safe_overlap` (m), taken once.
+    safe_overlap: f64,
     walls: Vec<WallSums>,
 }
 
