@@ -123,12 +123,7 @@ impl PairLoop<'_> {
         }
         for &k in &ended_slots[..ended] {
             let k = k as usize;
-            clear_pair(
-                &mut slots.history[k],
-                &mut slots.warm[k],
-                &mut slots.result[k],
-            );
-            slots.touching[k] = false;
+            slots.clear(k);
         }
         // Pass 2 in two stages per batch: geometry and kinematics of every
         // contact of the batch, then the law on each. Each stage is a short
@@ -144,7 +139,7 @@ impl PairLoop<'_> {
                 let geometry =
                     sphere_pair(a, b, branch).expect("pass 1 found the spheres overlapping");
                 let motion = pair_kinematics(a, b, &geometry, branch, self.cell);
-                let law = a.material as usize * self.n_materials + b.material as usize;
+                let law = self.law_index(a, b);
                 *stage = Staged {
                     k,
                     i,
@@ -183,7 +178,8 @@ impl PairLoop<'_> {
             );
             let (a, b) = (&self.bodies[i], &self.bodies[j]);
             let (branch, offset) = self.branch(base + k, a, b);
-            let geometry = if a.sphere && b.sphere {
+            let spheres = a.sphere && b.sphere;
+            let geometry = if spheres {
                 sphere_pair(a, b, branch)
             } else {
                 let mut pose_j = self.poses[j];
@@ -197,25 +193,22 @@ impl PairLoop<'_> {
                 Some(g) => {
                     // The warm start of the next narrow phase (zero for
                     // a sphere pair, which has none).
-                    slots.warm[k] = if a.sphere && b.sphere {
-                        Vector3::zeros()
-                    } else {
-                        g.normal
-                    };
+                    slots.warm[k] = if spheres { Vector3::zeros() } else { g.normal };
                     self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
                 }
                 None if slots.touching[k] => {
-                    clear_pair(
-                        &mut slots.history[k],
-                        &mut slots.warm[k],
-                        &mut slots.result[k],
-                    );
-                    slots.touching[k] = false;
+                    slots.clear(k);
                 }
                 None => {}
             }
         }
         None
+    }
+
+    /// Index into `laws` of the pair of bodies `a`, `b`.
+    #[inline(always)]
+    fn law_index(&self, a: &ContactBody, b: &ContactBody) -> usize {
+        a.material as usize * self.n_materials + b.material as usize
     }
 
     /// The branch vector of list pair `k` and the periodic image offset of
@@ -240,14 +233,11 @@ impl PairLoop<'_> {
         summary: &mut GatherSummary,
     ) {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
-        let law = &self.laws[a.material as usize * self.n_materials + b.material as usize];
-        let f = pair_law(
-            a,
-            b,
+        let motion = pair_kinematics(a, b, g, branch, self.cell);
+        let f = pair_result(
             g,
-            branch,
-            self.cell,
-            law,
+            &motion,
+            &self.laws[self.law_index(a, b)],
             &mut slots.history[k],
             &mut slots.result[k],
             self.dt,
@@ -334,26 +324,6 @@ fn branch_vector_to_image(
     }
 }
 
-/// The contact law on one touching pair of bodies `a`, `b` with geometry
-/// `g` (`branch` = x_j − x_i, through the image): [`pair_kinematics`], then
-/// [`pair_result`].
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn pair_law(
-    a: &ContactBody,
-    b: &ContactBody,
-    g: &PairGeometry,
-    branch: Vector3<f64>,
-    cell: Option<&PeriodicCell>,
-    law: &PairLaw,
-    spring: &mut Vector3<f64>,
-    result: &mut PairResult,
-    dt: f64,
-) -> ContactForce {
-    let motion = pair_kinematics(a, b, g, branch, cell);
-    pair_result(g, &motion, law, spring, result, dt)
-}
-
 /// How the two bodies of a touching pair move at the contact.
 #[derive(Clone, Copy, Debug, Default)]
 struct PairMotion {
@@ -365,6 +335,7 @@ struct PairMotion {
     mass_effective: f64,
 }
 
+/// The motion of the touching pair `a`, `b` at the contact point of `g`.
 #[inline(always)]
 fn pair_kinematics(
     a: &ContactBody,
@@ -421,13 +392,17 @@ fn pair_result(
     f
 }
 
-/// Forget the contact of a pair that has come apart: history, warm start
-/// and result back to zero (the gather relies on the zero result).
-#[inline]
-fn clear_pair(history: &mut Vector3<f64>, warm: &mut Vector3<f64>, result: &mut PairResult) {
-    *history = Vector3::zeros();
-    *warm = Vector3::zeros();
-    *result = PairResult::default();
+impl PairSlots<'_> {
+    /// Forget the contact of the pair in slot `k`, which has come apart:
+    /// history, warm start and result back to zero (the gather relies on
+    /// the zero result), not touching.
+    #[inline]
+    fn clear(&mut self, k: usize) {
+        self.history[k] = Vector3::zeros();
+        self.warm[k] = Vector3::zeros();
+        self.result[k] = PairResult::default();
+        self.touching[k] = false;
+    }
 }
 
 /// No overlap below this can trip the overlap guard: the guard's fraction

@@ -41,6 +41,7 @@
 //! moving down. The narrow phase was exact throughout (normals turned
 //! ≲ 1e-3 rad per step, overlaps far inside its validity range).
 
+use super::boundary::wall::wall_bit;
 use super::broadphase::NeighbourList;
 use super::contact::PairResult;
 use super::material::PairLaw;
@@ -168,7 +169,7 @@ fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> St
     // walls when the masks are not set up, after a restart)
     let mask = system.wall_touching.get(m).copied().unwrap_or(u64::MAX);
     for w in 0..n_walls {
-        if mask & (1u64 << w.min(63)) == 0 {
+        if mask & wall_bit(w) == 0 {
             continue;
         }
         let r = &system.wall_results[m * n_walls + w];

@@ -22,7 +22,7 @@
 use super::boundary::load::AppliedLoad;
 use super::boundary::near_walls::NearWalls;
 use super::boundary::periodic::PeriodicCell;
-use super::boundary::wall::{Wall, WallMotion};
+use super::boundary::wall::{wall_bit, Wall, WallMotion};
 use super::broadphase::NeighbourList;
 use super::contact::body::{refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
@@ -623,12 +623,9 @@ impl DemSystem {
                         sum_t += r.torque_i;
                     }
                     let touching = wall_touching.get(m).copied().unwrap_or(0);
-                    if touching == 0 {
-                        *f = sum_f;
-                        *t = sum_t;
-                        continue;
-                    }
-                    for (w, sums) in wall_sums.iter_mut().enumerate().take(n_walls) {
+                    // (most particles touch no wall: the whole loop is skipped)
+                    let walls = if touching == 0 { 0 } else { n_walls };
+                    for (w, sums) in wall_sums.iter_mut().enumerate().take(walls) {
                         if touching & wall_bit(w) == 0 {
                             continue;
                         }
@@ -1021,14 +1018,6 @@ pub struct GatherScratch {
     /// This evaluation's `pair_loop::safe_overlap` (m), taken once.
     safe_overlap: f64,
     walls: Vec<WallSums>,
-}
-
-/// Bit of wall w in a particle's `wall_touching` mask; walls beyond the
-/// 64th share the last bit (their slots are then visited whenever one of
-/// them touches, which is merely slower).
-#[inline]
-fn wall_bit(w: usize) -> u64 {
-    1u64 << w.min(63)
 }
 
 /// The `wall_touching` masks of the slots in `results` (after a restart).

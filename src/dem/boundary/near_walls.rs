@@ -14,7 +14,7 @@
 //! under shear) or moves further invalidates the marks, which are then
 //! rebuilt, an O(N · walls) pass.
 
-use super::wall::Wall;
+use super::wall::{wall_bit, Wall};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
@@ -73,7 +73,7 @@ impl NearWalls {
                     let i = c * CHUNK + offset;
                     *mask = walls.iter().enumerate().fold(0u64, |mask, (w, wall)| {
                         let gap = wall.signed_distance(&reference[i]) - radius[i];
-                        mask | ((gap < reach) as u64) << w.min(63)
+                        mask | if gap < reach { wall_bit(w) } else { 0 }
                     });
                 }
             });

@@ -79,6 +79,15 @@ pub struct Wall {
     pub contacts: usize,
 }
 
+/// Bit of wall w in a particle's wall mask (the touching masks of the
+/// system, the near-wall marks); walls beyond the 64th share the last bit
+/// (their slots are then visited whenever one of them is marked, which is
+/// merely slower).
+#[inline]
+pub fn wall_bit(w: usize) -> u64 {
+    1u64 << w.min(63)
+}
+
 impl Wall {
     pub fn new(
         point: Vector3<f64>,
