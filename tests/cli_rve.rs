@@ -259,3 +259,62 @@ fn results_are_bit_identical_for_one_and_two_threads() {
     let h2 = std::fs::read(out2.join("history.csv")).expect("history 2");
     assert!(h1 == h2, "history.csv differs between thread counts");
 }
+
+/// An oedometer without `max_steps` is bounded by its drive: it must run
+/// (its output-size estimate used to be u64::MAX steps, refused as "not
+/// enough free space"), and its top wall must stop after travelling
+/// `axial_strain · h₀`. One sphere r = 1 mm rests on the floor under a top
+/// wall at h₀ = 2.5 mm; ε = 0.1 at 100 /s moves the wall at v = 0.25 m/s
+/// by 0.25 mm (it never reaches the sphere) in 10,000 steps of 1e-7 s.
+#[test]
+fn an_oedometer_without_max_steps_runs_to_its_axial_strain() {
+    let config = format!(
+        r#"
+[run]
+dt = 1.0e-7
+output_every = 1000
+{MATERIAL}
+[[particle]]
+position = [0.0, 0.0, 1.0e-3]
+radius = 1.0e-3
+material = "quartz"
+
+[[wall]]
+point = [0.0, 0.0, 0.0]
+normal = [0.0, 0.0, 1.0]
+material = "quartz"
+
+[[wall]]
+point = [0.0, 0.0, 2.5e-3]
+normal = [0.0, 0.0, -1.0]
+material = "quartz"
+
+[scenario]
+kind = "oedometer"
+strain_rate = 100.0
+axial_strain = 0.1
+rest_steps = 100
+"#
+    );
+    let (code, stderr, out) = run_rve("oedometer_drive", &config, 1);
+    assert_eq!(code, 0, "{stderr}");
+    let history = std::fs::read_to_string(out.join("history.csv")).expect("history");
+    let mut lines = history.lines();
+    let header: Vec<&str> = lines.next().expect("header").split(',').collect();
+    let last: Vec<&str> = lines.last().expect("rows").split(',').collect();
+    let column = |name: &str| -> f64 {
+        let k = header.iter().position(|h| *h == name).expect("column");
+        last[k].parse().expect("number")
+    };
+    // The plane position p·n of the top wall (n = -e_z) is -z.
+    let travel_per_step = 0.25 * 1.0e-7;
+    let top = -column("wall1_pos");
+    assert!(
+        (top - 2.25e-3).abs() <= travel_per_step,
+        "the top wall stops at h0 (1 - eps) = 2.25e-3 m within one step's travel, got {top:e}"
+    );
+    // 10,000 driven steps (one less when round-off puts the last one past
+    // ε h₀), then 100 at rest.
+    let step = column("step");
+    assert!((10_099.0..=10_100.0).contains(&step), "steps {step}");
+}

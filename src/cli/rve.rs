@@ -56,7 +56,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
     header.extend(wall_columns(spec.system.walls.len()));
     header.extend(crate::dem::energy::ENERGY_COLUMNS.map(String::from));
     let header: Vec<&str> = header.iter().map(String::as_str).collect();
-    let frames = spec.scenario.step_estimate() / spec.output_every.max(1) + 1;
+    let frames = spec.scenario.step_estimate(&spec.system) / spec.output_every.max(1) + 1;
     crate::io::output_dir::ensure_free_space(
         out.path(),
         &crate::io::output_dir::rve_run_estimate(
@@ -81,7 +81,7 @@ pub fn run(args: &RveArgs) -> Result<()> {
     } else {
         None
     };
-    let bar = super::progress_bar(spec.scenario.step_estimate(), args.quiet);
+    let bar = super::progress_bar(spec.scenario.step_estimate(&spec.system), args.quiet);
     let stress = spec.stress;
     let strain_path = matches!(spec.scenario, Scenario::StrainPath(_));
     let mut observe = |system: &DemSystem| -> Result<()> {

@@ -153,8 +153,12 @@ impl Scenario {
         }
     }
 
-    /// An upper bound of the number of steps, for the progress bar.
-    pub fn step_estimate(&self) -> u64 {
+    /// An upper bound of the number of steps of a run on `system`, for the
+    /// progress bar and the output-size estimate. A compression without
+    /// `max_steps` is bounded by its drive: the wall stops once it has
+    /// travelled `axial_strain · h₀`, after `⌊ε h₀ / (v Δt)⌋ + 1` steps at
+    /// most, then rests `rest_steps`.
+    pub fn step_estimate(&self, system: &DemSystem) -> u64 {
         match self {
             Scenario::Free { steps } => *steps,
             Scenario::Deposition { max_steps, .. } => *max_steps,
@@ -163,7 +167,19 @@ impl Scenario {
                 hold_steps,
                 ..
             } => ramp_steps + hold_steps,
-            Scenario::Compression { max_steps, .. } => *max_steps,
+            Scenario::Compression {
+                wall,
+                drive,
+                axial_strain,
+                rest_steps,
+                max_steps,
+            } => {
+                let (speed, height0) = compression_drive(system, *wall, drive);
+                let travel = axial_strain * height0 / (speed * system.dt);
+                // A non-finite or huge quotient saturates in the cast.
+                let driven = (travel.floor() as u64).saturating_add(1).min(*max_steps);
+                driven.saturating_add(*rest_steps)
+            }
             Scenario::StrainPath(path) => path.step_estimate(),
         }
     }
@@ -283,12 +299,7 @@ impl Scenario {
                 max_steps,
             } => {
                 let normal = system.walls[*wall].normal;
-                let opposite = opposite_wall_position(system, *wall);
-                let height0 = system.walls[*wall].signed_distance(&opposite).abs();
-                let speed = match drive {
-                    Drive::Velocity(v) => *v,
-                    Drive::StrainRate(rate) => rate * height0,
-                };
+                let (speed, height0) = compression_drive(system, *wall, drive);
                 let start = system.walls[*wall].point;
                 system.walls[*wall].motion = WallMotion::Velocity(normal * speed);
                 system.walls[*wall].velocity = normal * speed;
@@ -319,6 +330,18 @@ impl Scenario {
         }
         Ok(outcome)
     }
+}
+
+/// The driven wall's speed (m/s) and the initial specimen height h₀ (m),
+/// the distance from `wall` to the opposite end.
+fn compression_drive(system: &DemSystem, wall: usize, drive: &Drive) -> (f64, f64) {
+    let opposite = opposite_wall_position(system, wall);
+    let height0 = system.walls[wall].signed_distance(&opposite).abs();
+    let speed = match drive {
+        Drive::Velocity(v) => *v,
+        Drive::StrainRate(rate) => rate * height0,
+    };
+    (speed, height0)
 }
 
 /// A point of the wall opposite `wall` (the specimen's other end), or the
