@@ -4,8 +4,8 @@
 //! brute-force minimisation of the Minkowski-difference support function.
 
 use fexdem::dem::ellipsoid::{
-    ellipsoid_contact, may_touch, ContactFailure, ContactResult, Ellipsoid, EllipsoidContact,
-    EllipsoidPose,
+    cached_contact, ellipsoid_contact, may_touch, ContactFailure, ContactResult, Ellipsoid,
+    EllipsoidContact, EllipsoidPose,
 };
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rand::{RngExt, SeedableRng};
@@ -651,4 +651,79 @@ fn coincident_centres_escape_the_maximum() {
         );
         assert!(c.normal.z.abs() > 1.0 - 1e-9, "{:?}", c.normal);
     }
+}
+
+/// The pair loop's `cached_contact` keeps the last normal of a touching pair
+/// and the last separating axis of a pair apart. It must give the outcome of
+/// the plain path, `may_touch` (margin 0) then `ellipsoid_contact` warm
+/// started from the last normal, bit for bit. 40 pairs of tri-axial grains
+/// of different aspect ratios, started apart and random in orientation,
+/// approach, overlap and part again along random straight paths while both
+/// spin, over 400 steps; every step of every pair is compared. The count of
+/// steps that the cached axis alone settled shows the cache is used.
+#[test]
+fn cached_separating_axis_gives_the_plain_outcome() {
+    let mut rng = ChaCha8Rng::seed_from_u64(41);
+    let shapes = [
+        Ellipsoid::new(1e-3, 0.8e-3, 0.6e-3).unwrap(),
+        Ellipsoid::new(1e-3, 0.5e-3, 0.25e-3).unwrap(),
+        Ellipsoid::new(0.7e-3, 0.7e-3, 0.7e-3).unwrap(),
+    ];
+    let (mut compared, mut touching_steps, mut settled_by_axis) = (0, 0, 0);
+    for pair in 0..40 {
+        let (ea, eb) = (shapes[pair % 3], shapes[(pair / 3) % 3]);
+        let reach = ea.bounding_radius() + eb.bounding_radius();
+        // B passes A at a miss distance below the sum of the smallest semi-axes
+        // on about half of the pairs, so contacts are made and broken.
+        let direction = random_unit(&mut rng);
+        let side = random_unit(&mut rng).cross(&direction).normalize();
+        let miss = rng.random_range(0.0..1.2) * (ea.semi_axes().z + eb.semi_axes().z);
+        let start = -direction * (1.2 * reach) + side * miss;
+        let travel = direction * (2.4 * reach / 400.0);
+        let spin_a = UnitQuaternion::from_scaled_axis(random_unit(&mut rng) * 2e-3);
+        let spin_b = UnitQuaternion::from_scaled_axis(random_unit(&mut rng) * 2e-3);
+        let (mut qa, mut qb) = (random_rotation(&mut rng), random_rotation(&mut rng));
+        let (mut cache, mut was_touching) = (Vector3::zeros(), false);
+        let mut last_normal: Option<Vector3<f64>> = None;
+        for step in 0..400 {
+            let a = EllipsoidPose::new(ea, Vector3::zeros(), qa);
+            let b = EllipsoidPose::new(eb, start + travel * step as f64, qb);
+            let plain = if may_touch(&a, &b, 0.0) {
+                ellipsoid_contact(&a, &b, last_normal)
+            } else {
+                ContactResult::Separated
+            };
+            let before = cache;
+            let cached = cached_contact(&a, &b, &mut cache, was_touching);
+            assert_eq!(cached, plain, "pair {pair} step {step}");
+            compared += 1;
+            match cached {
+                ContactResult::Touching(c) => {
+                    touching_steps += 1;
+                    assert_eq!(cache, c.normal, "the cache holds the new normal");
+                    last_normal = Some(c.normal);
+                    was_touching = true;
+                }
+                ContactResult::Separated => {
+                    if !was_touching && before != Vector3::zeros() && cache == before {
+                        settled_by_axis += 1;
+                    }
+                    // What the cache holds while apart is a separating axis.
+                    if cache != Vector3::zeros() {
+                        assert!(overlap_along(&a, &b, &cache) < 0.0, "pair {pair} step {step}");
+                    }
+                    last_normal = None;
+                    was_touching = false;
+                }
+                ContactResult::Failed(f) => panic!("pair {pair} step {step}: {f}"),
+            }
+            qa = spin_a * qa;
+            qb = spin_b * qb;
+        }
+    }
+    println!(
+        "{compared} steps compared, {touching_steps} touching, {settled_by_axis} settled by the cached axis"
+    );
+    assert!(touching_steps > 1000, "contacts are made: {touching_steps}");
+    assert!(settled_by_axis > 1000, "the cache is used: {settled_by_axis}");
 }

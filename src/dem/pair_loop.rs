@@ -10,7 +10,8 @@
 //! coin falls, so a branch there is mispredicted half the time). Pass 2
 //! runs the exact sphere geometry and the contact law on the touching
 //! pairs, and clears the ended ones. With ellipsoids every pair is resolved
-//! in one pass (`may_touch`, then the warm-started narrow phase).
+//! in one pass (`cached_contact`: the rejection tests, then the
+//! warm-started narrow phase).
 //!
 //! While a result is at hand the loop notes the first pair beyond the
 //! overlap guard and the stiffest pair (by k_n / m*) of its chunk; the
@@ -21,9 +22,7 @@ use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
 use super::contact::sphere::sphere_sphere;
 use super::contact::{ContactEnergy, PairResult};
-use super::ellipsoid::{
-    ellipsoid_contact, may_touch, ContactFailure, ContactResult, EllipsoidPose,
-};
+use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
 use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
 use nalgebra::Vector3;
@@ -182,18 +181,25 @@ impl PairLoop<'_> {
             let geometry = if spheres {
                 sphere_pair(a, b, branch)
             } else {
-                let mut pose_j = self.poses[j];
-                pose_j.center += offset;
-                match ellipsoid_pair(&self.poses[i], &pose_j, &slots.warm[k]) {
+                // j's pose at its periodic image (a copy only then).
+                let shifted;
+                let pose_j = if offset == Vector3::zeros() {
+                    &self.poses[j]
+                } else {
+                    shifted = EllipsoidPose {
+                        center: self.poses[j].center + offset,
+                        ..self.poses[j]
+                    };
+                    &shifted
+                };
+                let touching = slots.touching[k];
+                match ellipsoid_pair(&self.poses[i], pose_j, &mut slots.warm[k], touching) {
                     Ok(g) => g,
                     Err(reason) => return Some((base + k, i, j, reason)),
                 }
             };
             match geometry {
                 Some(g) => {
-                    // The warm start of the next narrow phase (zero for
-                    // a sphere pair, which has none).
-                    slots.warm[k] = if spheres { Vector3::zeros() } else { g.normal };
                     self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
                 }
                 None if slots.touching[k] => {
@@ -394,12 +400,12 @@ fn pair_result(
 
 impl PairSlots<'_> {
     /// Forget the contact of the pair in slot `k`, which has come apart:
-    /// history, warm start and result back to zero (the gather relies on
-    /// the zero result), not touching.
+    /// history and result back to zero (the gather relies on the zero
+    /// result), not touching. The warm slot belongs to the narrow phase,
+    /// which keeps a separating axis there ([`cached_contact`]).
     #[inline]
     fn clear(&mut self, k: usize) {
         self.history[k] = Vector3::zeros();
-        self.warm[k] = Vector3::zeros();
         self.result[k] = PairResult::default();
         self.touching[k] = false;
     }
@@ -419,20 +425,18 @@ pub(super) fn safe_overlap(semi_axes: &[Vector3<f64>]) -> f64 {
             .reduce(|| f64::INFINITY, f64::min)
 }
 
-/// A pair with an ellipsoid: rejection test, then the narrow phase warm
-/// started from `warm` (zero: cold). `Err` carries the failure reason.
+/// A pair with an ellipsoid: the narrow phase with the pair's cached warm
+/// start or separating axis `cache` ([`cached_contact`]; `touching`: the
+/// pair touched at the last step). `Err` carries the failure reason.
 #[inline]
 fn ellipsoid_pair(
     a: &EllipsoidPose,
     b: &EllipsoidPose,
-    warm: &Vector3<f64>,
+    cache: &mut Vector3<f64>,
+    touching: bool,
 ) -> std::result::Result<Option<PairGeometry>, ContactFailure> {
     // a.center, b.center are the particles' centroids at this force instant.
-    if !may_touch(a, b, 0.0) {
-        return Ok(None);
-    }
-    let warm_start = (warm.norm_squared() > 0.0).then_some(*warm);
-    match ellipsoid_contact(a, b, warm_start) {
+    match cached_contact(a, b, cache, touching) {
         ContactResult::Separated => Ok(None),
         ContactResult::Touching(c) => Ok(Some(PairGeometry {
             overlap: c.overlap,

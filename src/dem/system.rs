@@ -8,7 +8,8 @@
 //! accelerations belong to step n, which is when stresses are evaluated.
 //!
 //! Shapes: a sphere–sphere pair takes the exact sphere fast path; a pair
-//! with an ellipsoid goes through the cheap rejection `may_touch`, then
+//! with an ellipsoid goes through `cached_contact`: the cheap rejection of
+//! `may_touch` (or the pair's last separating axis), then
 //! `ellipsoid_contact` (a sphere as the ellipsoid a = b = c = r), warm
 //! started from the pair's last normal. Its contact point is the returned
 //! middle of the overlap, the torque arms run from each centroid to it, the

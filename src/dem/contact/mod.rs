@@ -67,8 +67,10 @@ pub struct PairContacts {
     /// Tangential history: the elastic tangential force F_s on i (N), zero
     /// when not touching (see `hertz_mindlin`).
     pub history: Vec<Vector3<f64>>,
-    /// Last step's contact normal of the pair (i → j), the warm start of the
-    /// ellipsoid narrow phase; zero when not touching (or sphere–sphere).
+    /// What the ellipsoid narrow phase keeps of the pair between steps
+    /// (`ellipsoid::cached_contact`): while touching, the last contact
+    /// normal (i → j), its warm start; while apart, the last separating
+    /// axis found, or zero. Always zero for a sphere–sphere pair.
     pub warm_normal: Vec<Vector3<f64>>,
     /// This step's results.
     pub result: Vec<PairResult>,

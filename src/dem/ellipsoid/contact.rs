@@ -231,7 +231,8 @@ fn evaluate(
 
 /// Result of one Newton run from one start.
 enum Attempt {
-    Separated,
+    /// A separating axis was found: `δ(u) < 0` at this unit `u`.
+    Separated(Vector3<f64>),
     /// Converged: support points and radii tensors at the final normal,
     /// iterations used.
     Converged(SupportPair, Vector3<f64>, Sym2, Sym2, u32),
@@ -247,7 +248,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
     // Cheap exit before any derivative: the start is a separating axis
     // (the usual case for near pairs of a Verlet list).
     if overlap_along(ma, mb, d, &u) < 0.0 {
-        return Attempt::Separated;
+        return Attempt::Separated(u);
     }
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
@@ -258,7 +259,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
             return Attempt::Failed(ContactFailure::NonFinite, iterations);
         }
         if overlap < 0.0 {
-            return Attempt::Separated;
+            return Attempt::Separated(u);
         }
         if iterations == MAX_ITERATIONS {
             let failure = ContactFailure::NotConverged {
@@ -281,7 +282,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
                 return Attempt::Failed(ContactFailure::NonFinite, iterations);
             }
             if support.overlap < 0.0 {
-                return Attempt::Separated;
+                return Attempt::Separated(normal);
             }
             let (radii_a, radii_b) = (last.radii_a, last.radii_b);
             return Attempt::Converged(support, normal, radii_a, radii_b, iterations);
@@ -297,7 +298,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
             let trial = e.retract(&u, &(step * alpha));
             let trial_overlap = overlap_along(ma, mb, d, &trial);
             if trial_overlap < 0.0 {
-                return Attempt::Separated;
+                return Attempt::Separated(trial);
             }
             if trial_overlap <= overlap + ARMIJO * alpha * slope {
                 u = trial;
@@ -354,18 +355,97 @@ pub fn ellipsoid_contact(
     warm_start: Option<Vector3<f64>>,
 ) -> ContactResult {
     let d = b.center - a.center;
-    if !(d.iter().all(|x| x.is_finite())
-        && a.m.iter().all(|x| x.is_finite())
-        && b.m.iter().all(|x| x.is_finite()))
-    {
+    if !all_finite(a, b, &d) {
         return ContactResult::Failed(ContactFailure::NonFinite);
     }
-    let distance = d.norm();
-    let centre_line = if distance > 0.0 {
-        d / distance
+    let centre_line = centre_line(a, &d, d.norm_squared());
+    let centre_overlap = overlap_along(&a.m, &b.m, &d, &centre_line);
+    resolve(a, b, &d, &centre_line, centre_overlap, warm_start).0
+}
+
+/// The narrow phase of a pair of the neighbour list, with what it kept of
+/// the pair from the last step in `cache` (a unit vector, or zero):
+///
+/// * while the pair touches (`touching`), the last contact normal, the
+///   warm start of Newton;
+/// * while it is apart, the last separating axis found: any unit `u` with
+///   `δ(u) < 0` proves the pair apart (the minimum of δ is at most δ(u)).
+///   A near pair of a Verlet list stays apart for many steps, and this one
+///   test then replaces the rejection along the centre line and a cold
+///   Newton start. When the old axis no longer separates, the pair takes
+///   the path it would have taken without the cache.
+///
+/// So the outcome is that of [`may_touch`] (margin 0) followed by
+/// [`ellipsoid_contact`] warm started from the normal while touching, bit
+/// for bit; only the work differs. `cache` is updated: the new normal, a
+/// separating axis, or zero.
+pub fn cached_contact(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    cache: &mut Vector3<f64>,
+    touching: bool,
+) -> ContactResult {
+    let d = b.center - a.center;
+    let dist2 = d.norm_squared();
+    let reach = a.shape.bounding_radius() + b.shape.bounding_radius();
+    if dist2 > reach * reach {
+        *cache = Vector3::zeros();
+        return ContactResult::Separated;
+    }
+    if !touching && overlap_along(&a.m, &b.m, &d, cache) < 0.0 {
+        // Still apart along the last separating axis (a zero cache gives
+        // δ = 0 and never passes).
+        return ContactResult::Separated;
+    }
+    if !all_finite(a, b, &d) {
+        return ContactResult::Failed(ContactFailure::NonFinite);
+    }
+    let centre_line = centre_line(a, &d, dist2);
+    let centre_overlap = overlap_along(&a.m, &b.m, &d, &centre_line);
+    if dist2 > 0.0 && centre_overlap < 0.0 {
+        *cache = centre_line;
+        return ContactResult::Separated;
+    }
+    let warm = touching.then_some(*cache);
+    let (result, axis) = resolve(a, b, &d, &centre_line, centre_overlap, warm);
+    match &result {
+        ContactResult::Touching(c) => *cache = c.normal,
+        ContactResult::Separated => *cache = axis.unwrap_or_else(Vector3::zeros),
+        ContactResult::Failed(_) => {}
+    }
+    result
+}
+
+/// Every centre and shape matrix entry is finite (a NaN or an infinity in
+/// any of them makes the sum non-finite; the entries, m and m², are far
+/// from overflowing).
+#[inline]
+fn all_finite(a: &EllipsoidPose, b: &EllipsoidPose, d: &Vector3<f64>) -> bool {
+    (d.sum() + a.m.sum() + b.m.sum()).is_finite()
+}
+
+/// The unit centre line `d/|d|` (`dist2` = |d|²), or A's body z axis when
+/// the centres coincide.
+#[inline]
+fn centre_line(a: &EllipsoidPose, d: &Vector3<f64>, dist2: f64) -> Vector3<f64> {
+    if dist2 > 0.0 {
+        d / dist2.sqrt()
     } else {
         a.rotation.column(2).into_owned()
-    };
+    }
+}
+
+/// Newton from the warm start, then from the cold start, given the centre
+/// line and the overlap along it. Returns the result and, when apart, the
+/// separating axis that proved it (if Newton found one).
+fn resolve(
+    a: &EllipsoidPose,
+    b: &EllipsoidPose,
+    d: &Vector3<f64>,
+    centre_line: &Vector3<f64>,
+    centre_overlap: f64,
+    warm_start: Option<Vector3<f64>>,
+) -> (ContactResult, Option<Vector3<f64>>) {
     let mut spent = 0;
     // A warm start must point from A towards B (a stale normal of the pair
     // taken in the other order is ignored), and its minimum is accepted only
@@ -373,23 +453,21 @@ pub fn ellipsoid_contact(
     // global minimum: this rejects the spurious far-side minima of δ(u)
     // that flat grains have (radii of curvature larger than the width).
     let warm = warm_start
-        .filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5 && w.dot(&centre_line) > 0.0);
+        .filter(|w| w.iter().all(|x| x.is_finite()) && w.norm() > 0.5 && w.dot(centre_line) > 0.0);
     if let Some(w) = warm {
-        match newton(&a.m, &b.m, &d, &w) {
-            Attempt::Separated => return ContactResult::Separated,
-            Attempt::Converged(s, u, ra, rb, n)
-                if s.overlap <= overlap_along(&a.m, &b.m, &d, &centre_line) =>
-            {
-                return finish(a, b, &s, &u, &ra, &rb, n)
+        match newton(&a.m, &b.m, d, &w) {
+            Attempt::Separated(axis) => return (ContactResult::Separated, Some(axis)),
+            Attempt::Converged(s, u, ra, rb, n) if s.overlap <= centre_overlap => {
+                return (finish(a, b, &s, &u, &ra, &rb, n), None)
             }
             Attempt::Converged(.., n) | Attempt::Failed(_, n) => spent = n,
         }
     }
-    let start = cold_start(&a.m, &b.m, &d, &centre_line);
-    match newton(&a.m, &b.m, &d, &start) {
-        Attempt::Separated => ContactResult::Separated,
-        Attempt::Converged(s, u, ra, rb, n) => finish(a, b, &s, &u, &ra, &rb, spent + n),
-        Attempt::Failed(failure, _) => ContactResult::Failed(failure),
+    let start = cold_start(&a.m, &b.m, d, centre_line);
+    match newton(&a.m, &b.m, d, &start) {
+        Attempt::Separated(axis) => (ContactResult::Separated, Some(axis)),
+        Attempt::Converged(s, u, ra, rb, n) => (finish(a, b, &s, &u, &ra, &rb, spent + n), None),
+        Attempt::Failed(failure, _) => (ContactResult::Failed(failure), None),
     }
 }
 

@@ -12,8 +12,9 @@
 //!   radius `R* = sqrt(R' R'')` (choice justified there).
 //! * [`plane`]: exact ellipsoid–wall contact through the support point
 //!   along `-n`.
-//! * [`contact`]: ellipsoid–ellipsoid contact and the cheap rejection test
-//!   [`may_touch`].
+//! * [`contact`]: ellipsoid–ellipsoid contact, the cheap rejection test
+//!   [`may_touch`], and [`cached_contact`], the two together as the pair
+//!   loop runs them, with the pair's warm start or last separating axis.
 //!
 //! # Ellipsoid–ellipsoid method
 //!
@@ -93,7 +94,9 @@ pub mod curvature;
 pub mod plane;
 pub mod shape;
 
-pub use contact::{ellipsoid_contact, may_touch, ContactFailure, ContactResult, EllipsoidContact};
+pub use contact::{
+    cached_contact, ellipsoid_contact, may_touch, ContactFailure, ContactResult, EllipsoidContact,
+};
 pub use curvature::{hertz_radius, PrincipalCurvatures};
 pub use plane::{ellipsoid_plane_contact, plane_overlap, PlaneContact};
 pub use shape::{Ellipsoid, EllipsoidPose, ShapeError};
