@@ -51,6 +51,7 @@
 //! De Saxcé = modified Nicotᵀ needs exactly this).
 
 use super::particles::{ParticleShape, Particles};
+use super::shape::rotated_diagonal;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -132,8 +133,8 @@ impl RigidInertia {
     /// From the orientation (body → global) and principal moments (kg m²).
     pub fn new(q: &UnitQuaternion<f64>, principal: &Vector3<f64>) -> Self {
         let r = q.to_rotation_matrix().into_inner();
-        let j = r * Matrix3::from_diagonal(principal) * r.transpose();
-        let j_inv = r * Matrix3::from_diagonal(&principal.map(|x| 1.0 / x)) * r.transpose();
+        let j = rotated_diagonal(&r, principal);
+        let j_inv = rotated_diagonal(&r, &principal.map(|x| 1.0 / x));
         RigidInertia { j, j_inv }
     }
 
@@ -197,8 +198,10 @@ fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     if t2 >= 1e-4 {
         return UnitQuaternion::from_scaled_axis(*theta).transform_vector(v);
     }
-    let s = 1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0));
-    let c = 0.5 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+    // Products by the reciprocals, not divisions (a division costs as much
+    // as a dozen products, and these run for every particle and step).
+    let s = 1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0) * (1.0 - t2 * (1.0 / 42.0)));
+    let c = 0.5 * (1.0 - t2 * (1.0 / 12.0) * (1.0 - t2 * (1.0 / 30.0) * (1.0 - t2 * (1.0 / 56.0))));
     let tv = theta.cross(v);
     v + tv * s + theta.cross(&tv) * c
 }
@@ -274,8 +277,9 @@ pub fn rotation_of(theta: &Vector3<f64>) -> UnitQuaternion<f64> {
         return UnitQuaternion::from_scaled_axis(*theta);
     }
     let x2 = 0.25 * angle_squared;
-    let cos_half = 1.0 - x2 / 2.0 + x2 * x2 / 24.0;
-    let sin_half_over_half = 1.0 - x2 / 6.0 + x2 * x2 / 120.0;
+    // Products by the reciprocals, not divisions (see `rotate`).
+    let cos_half = 1.0 - x2 * 0.5 + x2 * x2 * (1.0 / 24.0);
+    let sin_half_over_half = 1.0 - x2 * (1.0 / 6.0) + x2 * x2 * (1.0 / 120.0);
     let v = theta * (0.5 * sin_half_over_half);
     UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(cos_half, v.x, v.y, v.z))
 }

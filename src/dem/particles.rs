@@ -197,7 +197,7 @@ impl Particles {
     /// Global inertia tensor `J = R diag(I) Rᵀ` of particle i (kg m²).
     pub fn inertia_global(&self, i: usize) -> nalgebra::Matrix3<f64> {
         let r = self.orientation[i].to_rotation_matrix().into_inner();
-        r * nalgebra::Matrix3::from_diagonal(&self.inertia[i]) * r.transpose()
+        super::shape::rotated_diagonal(&r, &self.inertia[i])
     }
 
     /// Angular momentum about the centroid `J(q) ω` (kg m²/s) at the stored

@@ -17,12 +17,12 @@
 //! equals Weber, and modified Nicot subtracts the inertia of ṽ only.
 
 use super::ellipsoid::EllipsoidPose;
-use super::shape::second_moment_from_inertia;
+use super::shape::{rotated_diagonal, second_moment_from_inertia};
 use super::system::DemSystem;
 use crate::stress::input::{
     ExternalContact, ExternalSource, InternalContact, ParticleView, StressInput, WallView,
 };
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 /// Where the RVE volume and centre come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -41,9 +41,7 @@ impl DemSystem {
             .map(|i| {
                 let (inertia, chi) = if p.is_sphere(i) {
                     let rotation = p.orientation[i].to_rotation_matrix();
-                    let inertia = rotation.matrix()
-                        * Matrix3::from_diagonal(&p.inertia[i])
-                        * rotation.matrix().transpose();
+                    let inertia = rotated_diagonal(rotation.matrix(), &p.inertia[i]);
                     (inertia, second_moment_from_inertia(&inertia))
                 } else {
                     let pose = EllipsoidPose::new(p.ellipsoid(i), p.position[i], p.orientation[i]);

@@ -34,7 +34,8 @@ pub fn sphere_sphere(branch: Vector3<f64>, radius_a: f64, radius_b: f64) -> Opti
     let distance = distance_squared.sqrt();
     Some(SphereContact {
         overlap: reach - distance,
-        normal: branch / distance,
+        // One division, not three.
+        normal: branch * (1.0 / distance),
         distance,
     })
 }

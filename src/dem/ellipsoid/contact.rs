@@ -125,8 +125,7 @@ pub fn may_touch(a: &EllipsoidPose, b: &EllipsoidPose, margin: f64) -> bool {
     if dist2 == 0.0 {
         return true;
     }
-    let u = d / dist2.sqrt();
-    overlap_along(&a.m, &b.m, &d, &u) >= -margin
+    overlap_along(&a.m, &b.m, &d, &centre_line(a, &d, dist2)) >= -margin
 }
 
 /// Overlap along the unit direction `u`: `δ(u) = sqrt(uᵀM_A u) + sqrt(uᵀM_B u) - u·d` (m).
@@ -244,7 +243,8 @@ enum Attempt {
 /// backtracking outside the quadratic region; converged after a full step
 /// shorter than `STEP_TOLERANCE` with a positive definite Hessian.
 fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
-    let mut u = start.normalize();
+    // One division, not three (`normalize` divides every component).
+    let mut u = start * (1.0 / start.norm());
     // Cheap exit before any derivative: the start is a separating axis
     // (the usual case for near pairs of a Verlet list).
     if overlap_along(ma, mb, d, &u) < 0.0 {
@@ -429,7 +429,7 @@ fn all_finite(a: &EllipsoidPose, b: &EllipsoidPose, d: &Vector3<f64>) -> bool {
 #[inline]
 fn centre_line(a: &EllipsoidPose, d: &Vector3<f64>, dist2: f64) -> Vector3<f64> {
     if dist2 > 0.0 {
-        d / dist2.sqrt()
+        d * (1.0 / dist2.sqrt())
     } else {
         a.rotation.column(2).into_owned()
     }

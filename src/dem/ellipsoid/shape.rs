@@ -5,6 +5,7 @@
 //! `f(y) = (y1/a)^2 + (y2/b)^2 + (y3/c)^2 - 1 = 0` with `a >= b >= c > 0`.
 //! The orientation `q` maps body to global: `x = x_c + R(q) y`.
 
+use crate::dem::shape::rotated_diagonal;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use std::f64::consts::PI;
 use thiserror::Error;
@@ -126,7 +127,7 @@ impl EllipsoidPose {
     pub fn new(shape: Ellipsoid, center: Vector3<f64>, orientation: UnitQuaternion<f64>) -> Self {
         let rotation = orientation.to_rotation_matrix().into_inner();
         let s2 = shape.semi_axes.component_mul(&shape.semi_axes);
-        let m = rotation * Matrix3::from_diagonal(&s2) * rotation.transpose();
+        let m = rotated_diagonal(&rotation, &s2);
         Self {
             shape,
             center,
@@ -166,7 +167,7 @@ impl EllipsoidPose {
     /// `J = R diag(m/5 (b²+c², a²+c², a²+b²)) Rᵀ` (kg m²).
     pub fn inertia(&self, mass: f64) -> Matrix3<f64> {
         let d = self.shape.principal_inertia(mass);
-        self.rotation * Matrix3::from_diagonal(&d) * self.rotation.transpose()
+        rotated_diagonal(&self.rotation, &d)
     }
 
     /// Second moment of mass about the centroid, global frame (DESIGN.md):
