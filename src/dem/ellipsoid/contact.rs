@@ -20,7 +20,7 @@
 //! it is positive definite whenever the overlap is smaller than the smallest
 //! radius of curvature sum, which is always the case for DEM overlaps.
 
-use super::curvature::{tangent_basis, Sym2};
+use super::curvature::{radii_tensor_from, tangent_basis, Sym2};
 use super::shape::EllipsoidPose;
 use nalgebra::{Matrix3, Vector2, Vector3};
 use thiserror::Error;
@@ -183,27 +183,6 @@ impl Evaluation {
     }
 }
 
-/// Radii tensor `Tᵀ M T / h - (Tᵀ M u)(Tᵀ M u)ᵀ / h³` given `mu = M u`, `h = sqrt(uᵀ M u)`.
-#[inline]
-fn radii(
-    m: &Matrix3<f64>,
-    mu: &Vector3<f64>,
-    h: f64,
-    t1: &Vector3<f64>,
-    t2: &Vector3<f64>,
-) -> Sym2 {
-    let tmt = Sym2::project(m, t1, t2);
-    let g1 = t1.dot(mu);
-    let g2 = t2.dot(mu);
-    let inv_h = 1.0 / h;
-    let inv_h3 = inv_h * inv_h * inv_h;
-    Sym2 {
-        xx: tmt.xx * inv_h - g1 * g1 * inv_h3,
-        xy: tmt.xy * inv_h - g1 * g2 * inv_h3,
-        yy: tmt.yy * inv_h - g2 * g2 * inv_h3,
-    }
-}
-
 #[inline]
 fn evaluate(
     ma: &Matrix3<f64>,
@@ -221,8 +200,8 @@ fn evaluate(
     Evaluation {
         support,
         gradient: Vector2::new(t1.dot(&gap_vector), t2.dot(&gap_vector)),
-        radii_a: radii(ma, &mau, ha, &t1, &t2),
-        radii_b: radii(mb, &mbu, hb, &t1, &t2),
+        radii_a: radii_tensor_from(ma, &mau, ha, &t1, &t2),
+        radii_b: radii_tensor_from(mb, &mbu, hb, &t1, &t2),
         t1,
         t2,
     }

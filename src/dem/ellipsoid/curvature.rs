@@ -180,16 +180,28 @@ pub fn radii_tensor(
     t2: &Vector3<f64>,
 ) -> Sym2 {
     let mu = m * u;
-    let h2 = u.dot(&mu);
-    let h = h2.sqrt();
+    radii_tensor_from(m, &mu, u.dot(&mu).sqrt(), t1, t2)
+}
+
+/// [`radii_tensor`] given `mu = M u` and `h = sqrt(uᵀ M u)`, which the
+/// support point needs too (one division).
+#[inline]
+pub fn radii_tensor_from(
+    m: &Matrix3<f64>,
+    mu: &Vector3<f64>,
+    h: f64,
+    t1: &Vector3<f64>,
+    t2: &Vector3<f64>,
+) -> Sym2 {
     let tmt = Sym2::project(m, t1, t2);
-    let g1 = t1.dot(&mu);
-    let g2 = t2.dot(&mu);
-    let inv_h3 = 1.0 / (h2 * h);
+    let g1 = t1.dot(mu);
+    let g2 = t2.dot(mu);
+    let inv_h = 1.0 / h;
+    let inv_h3 = inv_h * inv_h * inv_h;
     Sym2 {
-        xx: tmt.xx / h - g1 * g1 * inv_h3,
-        xy: tmt.xy / h - g1 * g2 * inv_h3,
-        yy: tmt.yy / h - g2 * g2 * inv_h3,
+        xx: tmt.xx * inv_h - g1 * g1 * inv_h3,
+        xy: tmt.xy * inv_h - g1 * g2 * inv_h3,
+        yy: tmt.yy * inv_h - g2 * g2 * inv_h3,
     }
 }
 

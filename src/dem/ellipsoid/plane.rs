@@ -13,8 +13,8 @@
 //! Hertz radius is `R* = sqrt(R1 R2)` with `R1`, `R2` the principal radii of
 //! curvature of the ellipsoid at `x_d` (a plane has zero curvature).
 
-use super::curvature::{hertz_radius, radii_tensor, tangent_basis};
-use super::shape::{support_offset, EllipsoidPose};
+use super::curvature::{radii_tensor_from, tangent_basis};
+use super::shape::EllipsoidPose;
 use nalgebra::Vector3;
 
 /// An ellipsoid–plane contact (all in the global frame, SI units).
@@ -61,14 +61,18 @@ pub fn ellipsoid_plane_contact(
         (plane_normal.norm() - 1.0).abs() < 1e-12,
         "wall normal must be unit"
     );
-    let overlap = plane_overlap(pose, plane_point, plane_normal);
+    // `M(−n)` and `h = sqrt(nᵀ M n)` once, for the overlap (the value of
+    // [`plane_overlap`], bit for bit), the deepest point and the radii.
+    let down = -plane_normal;
+    let mu = pose.m * down;
+    let h = down.dot(&mu).sqrt();
+    let overlap = h - (pose.center - plane_point).dot(plane_normal);
     if overlap <= 0.0 || !overlap.is_finite() {
         return None;
     }
-    let down = -plane_normal;
-    let deepest_point = pose.center + support_offset(&pose.m, &down);
+    let deepest_point = pose.center + mu * (1.0 / h);
     let (t1, t2) = tangent_basis(&down);
-    let radii_tensor = radii_tensor(&pose.m, &down, &t1, &t2);
+    let radii_tensor = radii_tensor_from(&pose.m, &mu, h, &t1, &t2);
     let (r1, r2) = radii_tensor.eigenvalues();
     Some(PlaneContact {
         overlap,
@@ -76,6 +80,7 @@ pub fn ellipsoid_plane_contact(
         point: deepest_point + plane_normal * overlap,
         deepest_point,
         radii: [r1, r2],
-        radius_effective: hertz_radius(&radii_tensor.inverse()),
+        // R* = 1/sqrt(det W⁻¹) (a plane has no curvature) = sqrt(det W).
+        radius_effective: radii_tensor.det().sqrt(),
     })
 }
