@@ -497,6 +497,27 @@ fn non_finite_input_fails_loudly() {
         ellipsoid_contact(&a, &b, None),
         ContactResult::Failed(ContactFailure::NonFinite)
     );
+    // The pair loop's path too, touching or not, with or without a cached
+    // normal or axis, for a NaN centre and a NaN orientation.
+    let mut bad_turn = UnitQuaternion::identity().into_inner();
+    bad_turn.w = f64::NAN;
+    let c = EllipsoidPose::new(
+        e,
+        Vector3::new(1.5e-3, 0.0, 0.0),
+        UnitQuaternion::new_unchecked(bad_turn),
+    );
+    for other in [&b, &c] {
+        for touching in [false, true] {
+            for start in [Vector3::zeros(), Vector3::x()] {
+                let mut cache = start;
+                assert_eq!(
+                    cached_contact(&a, other, &mut cache, touching),
+                    ContactResult::Failed(ContactFailure::NonFinite),
+                    "touching {touching}, cache {start:?}"
+                );
+            }
+        }
+    }
 }
 
 /// A pair rotating slowly (1e-4 rad per step) in contact: warm starts from
@@ -710,7 +731,10 @@ fn cached_separating_axis_gives_the_plain_outcome() {
                     }
                     // What the cache holds while apart is a separating axis.
                     if cache != Vector3::zeros() {
-                        assert!(overlap_along(&a, &b, &cache) < 0.0, "pair {pair} step {step}");
+                        assert!(
+                            overlap_along(&a, &b, &cache) < 0.0,
+                            "pair {pair} step {step}"
+                        );
                     }
                     last_normal = None;
                     was_touching = false;
@@ -725,5 +749,8 @@ fn cached_separating_axis_gives_the_plain_outcome() {
         "{compared} steps compared, {touching_steps} touching, {settled_by_axis} settled by the cached axis"
     );
     assert!(touching_steps > 1000, "contacts are made: {touching_steps}");
-    assert!(settled_by_axis > 1000, "the cache is used: {settled_by_axis}");
+    assert!(
+        settled_by_axis > 1000,
+        "the cache is used: {settled_by_axis}"
+    );
 }

@@ -224,11 +224,9 @@ enum Attempt {
 fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector3<f64>) -> Attempt {
     // One division, not three (`normalize` divides every component).
     let mut u = start * (1.0 / start.norm());
-    // Cheap exit before any derivative: the start is a separating axis
-    // (the usual case for near pairs of a Verlet list).
-    if overlap_along(ma, mb, d, &u) < 0.0 {
-        return Attempt::Separated(u);
-    }
+    // (A start that separates is caught by the first evaluation, whose
+    // overlap is `overlap_along(u)` bit for bit: the pair loop settles
+    // near pairs that are apart before Newton, `cached_contact`.)
     let mut iterations = 0;
     let mut last_step = f64::INFINITY;
     loop {
@@ -376,9 +374,9 @@ pub fn cached_contact(
         // δ = 0 and never passes).
         return ContactResult::Separated;
     }
-    if !all_finite(a, b, &d) {
-        return ContactResult::Failed(ContactFailure::NonFinite);
-    }
+    // No finiteness test here: a NaN or an infinity passes every `<` test
+    // above and below as false, and Newton reports it (`NonFinite`) from
+    // both starts, as `ellipsoid_contact` does.
     let centre_line = centre_line(a, &d, dist2);
     let centre_overlap = overlap_along(&a.m, &b.m, &d, &centre_line);
     if dist2 > 0.0 && centre_overlap < 0.0 {
@@ -442,7 +440,10 @@ fn resolve(
             Attempt::Converged(.., n) | Attempt::Failed(_, n) => spent = n,
         }
     }
-    let start = cold_start(&a.m, &b.m, d, centre_line);
+    let (start, start_overlap) = cold_start(&a.m, &b.m, d, centre_line, centre_overlap);
+    if start_overlap < 0.0 {
+        return (ContactResult::Separated, Some(start));
+    }
     match newton(&a.m, &b.m, d, &start) {
         Attempt::Separated(axis) => (ContactResult::Separated, Some(axis)),
         Attempt::Converged(s, u, ra, rb, n) => (finish(a, b, &s, &u, &ra, &rb, spent + n), None),
@@ -455,14 +456,15 @@ fn resolve(
 /// and `h = sqrt(uᵀ M u)`; one fixed-point step from the centre line `u0`
 /// gives `u1 ∝ N(u0)⁻¹ d` (exact for spheres and for identical aligned
 /// ellipsoids). `N⁻¹ d` is computed as `adj(N) d` (only the direction is
-/// needed). The lower of `δ(u0)`, `δ(u1)` is kept, so the descent that
-/// follows never ends above `δ(u0)`.
+/// needed). The lower of `δ(u0)` (given, `overlap0`), `δ(u1)` is kept, so
+/// the descent that follows never ends above `δ(u0)`; returned with its δ.
 fn cold_start(
     ma: &Matrix3<f64>,
     mb: &Matrix3<f64>,
     d: &Vector3<f64>,
     u0: &Vector3<f64>,
-) -> Vector3<f64> {
+    overlap0: f64,
+) -> (Vector3<f64>, f64) {
     let n = ma * (1.0 / u0.dot(&(ma * u0)).sqrt()) + mb * (1.0 / u0.dot(&(mb * u0)).sqrt());
     let adjugate = Matrix3::new(
         n[(1, 1)] * n[(2, 2)] - n[(1, 2)] * n[(2, 1)],
@@ -478,13 +480,14 @@ fn cold_start(
     let x = adjugate * d;
     let norm = x.norm();
     if !(norm > 0.0 && norm.is_finite()) {
-        return *u0;
+        return (*u0, overlap0);
     }
     let u1 = x * (1.0 / norm);
-    if overlap_along(ma, mb, d, &u1) < overlap_along(ma, mb, d, u0) {
-        u1
+    let overlap1 = overlap_along(ma, mb, d, &u1);
+    if overlap1 < overlap0 {
+        (u1, overlap1)
     } else {
-        *u0
+        (*u0, overlap0)
     }
 }
 
