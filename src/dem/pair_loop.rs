@@ -177,8 +177,7 @@ impl PairLoop<'_> {
             );
             let (a, b) = (&self.bodies[i], &self.bodies[j]);
             let (branch, offset) = self.branch(base + k, a, b);
-            let spheres = a.sphere && b.sphere;
-            let geometry = if spheres {
+            let geometry = if a.sphere && b.sphere {
                 sphere_pair(a, b, branch)
             } else {
                 // j's pose at its periodic image (a copy only then).

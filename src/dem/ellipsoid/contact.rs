@@ -118,14 +118,21 @@ pub enum ContactResult {
 pub fn may_touch(a: &EllipsoidPose, b: &EllipsoidPose, margin: f64) -> bool {
     let d = b.center - a.center;
     let dist2 = d.norm_squared();
-    let reach = a.shape.bounding_radius() + b.shape.bounding_radius() + margin;
-    if dist2 > reach * reach {
+    if bounding_spheres_apart(a, b, dist2, margin) {
         return false;
     }
     if dist2 == 0.0 {
         return true;
     }
     overlap_along(&a.m, &b.m, &d, &centre_line(a, &d, dist2)) >= -margin
+}
+
+/// The bounding spheres of A and B, centres `dist2` (m²) apart, are more
+/// than `margin` (m) apart.
+#[inline]
+fn bounding_spheres_apart(a: &EllipsoidPose, b: &EllipsoidPose, dist2: f64, margin: f64) -> bool {
+    let reach = a.shape.bounding_radius() + b.shape.bounding_radius() + margin;
+    dist2 > reach * reach
 }
 
 /// Overlap along the unit direction `u`: `δ(u) = sqrt(uᵀM_A u) + sqrt(uᵀM_B u) - u·d` (m).
@@ -364,8 +371,7 @@ pub fn cached_contact(
 ) -> ContactResult {
     let d = b.center - a.center;
     let dist2 = d.norm_squared();
-    let reach = a.shape.bounding_radius() + b.shape.bounding_radius();
-    if dist2 > reach * reach {
+    if bounding_spheres_apart(a, b, dist2, 0.0) {
         *cache = Vector3::zeros();
         return ContactResult::Separated;
     }

@@ -45,8 +45,20 @@ pub fn plane_overlap(
     plane_point: &Vector3<f64>,
     plane_normal: &Vector3<f64>,
 ) -> f64 {
-    let n = plane_normal;
-    n.dot(&(pose.m * n)).sqrt() - (pose.center - plane_point).dot(n)
+    deepest(pose, plane_point, plane_normal).2
+}
+
+/// `M(−n)`, `h = sqrt(nᵀ M n)` and the signed overlap `h − (x_c − p0)·n`:
+/// what [`plane_overlap`] and [`ellipsoid_plane_contact`] both start from.
+#[inline]
+fn deepest(
+    pose: &EllipsoidPose,
+    plane_point: &Vector3<f64>,
+    plane_normal: &Vector3<f64>,
+) -> (Vector3<f64>, f64, f64) {
+    let mu = pose.m * (-plane_normal);
+    let h = (-plane_normal).dot(&mu).sqrt();
+    (mu, h, h - (pose.center - plane_point).dot(plane_normal))
 }
 
 /// Exact contact of an ellipsoid with a plane (see the module doc), or
@@ -61,15 +73,12 @@ pub fn ellipsoid_plane_contact(
         (plane_normal.norm() - 1.0).abs() < 1e-12,
         "wall normal must be unit"
     );
-    // `M(−n)` and `h = sqrt(nᵀ M n)` once, for the overlap (the value of
-    // [`plane_overlap`], bit for bit), the deepest point and the radii.
-    let down = -plane_normal;
-    let mu = pose.m * down;
-    let h = down.dot(&mu).sqrt();
-    let overlap = h - (pose.center - plane_point).dot(plane_normal);
+    // `M(−n)` and `h` once, for the overlap, the deepest point and the radii.
+    let (mu, h, overlap) = deepest(pose, plane_point, plane_normal);
     if overlap <= 0.0 || !overlap.is_finite() {
         return None;
     }
+    let down = -plane_normal;
     let deepest_point = pose.center + mu * (1.0 / h);
     let (t1, t2) = tangent_basis(&down);
     let radii_tensor = radii_tensor_from(&pose.m, &mu, h, &t1, &t2);
