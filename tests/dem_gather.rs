@@ -225,3 +225,46 @@ fn sphere_fast_path_equals_the_general_pair_loop() {
 fn seeds_len() -> usize {
     lattice().0.len()
 }
+
+/// A run with the energy audit off takes the sphere pairs in SIMD lanes
+/// (`pair_lanes`), a run with it on the scalar staged law; the audit only
+/// watches, so the two give the same trajectory bit for bit. The packed box
+/// makes, keeps and ends contacts against the moving lid, and some of them
+/// slide (checked, so that the Coulomb select of the lanes is exercised).
+#[test]
+fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
+    let run = |audit: bool| {
+        let mut s = packed_box();
+        s.energy.disabled = !audit;
+        let mut sliding = 0usize;
+        for _ in 0..1500 {
+            s.step().unwrap();
+            sliding += s
+                .contacts
+                .result
+                .iter()
+                .filter(|r| {
+                    r.overlap > 0.0 && r.tangential_force >= 0.5 * r.normal_force * (1.0 - 1e-12)
+                })
+                .count();
+        }
+        let bits = s
+            .particles
+            .position
+            .iter()
+            .chain(&s.particles.velocity)
+            .chain(&s.particles.angular_velocity)
+            .chain(&s.particles.force)
+            .chain(&s.particles.torque)
+            .chain(s.contacts.history.iter())
+            .flat_map(|x| x.map(f64::to_bits).data.0[0])
+            .collect::<Vec<_>>();
+        (bits, sliding, s.contacts.touching())
+    };
+    let (lanes, sliding, touching) = run(false);
+    let (scalar, _, touching_scalar) = run(true);
+    assert!(sliding > 100, "{sliding} sliding contact-steps");
+    assert!(touching > 300, "{touching} touching pairs at the end");
+    assert_eq!(touching, touching_scalar);
+    assert!(lanes == scalar, "the lanes and the scalar law differ");
+}

@@ -351,11 +351,38 @@ fn colliding_gas_conserves_momentum_and_is_deterministic() {
     }
 }
 
+/// The sheared gas with the energy audit off (the sphere pairs in SIMD
+/// lanes, `pair_lanes`, with the cell's affine velocity added in the lanes)
+/// and on (the scalar staged law): the same positions bit for bit.
+#[test]
+fn sheared_gas_with_or_without_energy_audit_has_the_same_bits() {
+    let with_audit = run_gas_audited(300.0, 1, true);
+    let without = run_gas_audited(300.0, 1, false);
+    assert!(
+        with_audit.4 > 20,
+        "only {} contacts through images",
+        with_audit.4
+    );
+    assert!(
+        with_audit.0 == without.0,
+        "the lanes and the scalar law differ"
+    );
+}
+
 /// Positions at the end, initial and final momentum, Σ m|v|, the number of
 /// step-contacts through an image.
 fn run_gas(
     shear: f64,
     threads: usize,
+) -> (Vec<Vector3<f64>>, Vector3<f64>, Vector3<f64>, f64, usize) {
+    run_gas_audited(shear, threads, true)
+}
+
+/// [`run_gas`] with the energy audit on or off.
+fn run_gas_audited(
+    shear: f64,
+    threads: usize,
+    audit: bool,
 ) -> (Vec<Vector3<f64>>, Vector3<f64>, Vector3<f64>, f64, usize) {
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -380,6 +407,7 @@ fn run_gas(
             }
         }
         let mut system = spheres(&quartz(Damping::Ratio(0.2)), &seeds, Some(cell), 2e-7);
+        system.energy.disabled = !audit;
         let momentum = |s: &DemSystem| -> Vector3<f64> {
             (0..s.particles.len())
                 .map(|i| s.particles.velocity[i] * s.particles.mass[i])

@@ -11,6 +11,7 @@ pub mod energy;
 pub mod integrate;
 pub mod material;
 pub mod packing;
+pub(crate) mod pair_lanes;
 pub(crate) mod pair_loop;
 pub mod particles;
 pub mod scenario;

@@ -9,7 +9,9 @@
 //! branch on the outcome (a listed pair touches or not about as often as a
 //! coin falls, so a branch there is mispredicted half the time). Pass 2
 //! runs the exact sphere geometry and the contact law on the touching
-//! pairs, and clears the ended ones. With ellipsoids every pair is resolved
+//! pairs, and clears the ended ones; without the energy audit it runs them
+//! in SIMD lanes (`pair_lanes`), with it one contact at a time (the audit
+//! keeps more of each contact), with the same bits. With ellipsoids every pair is resolved
 //! in one pass (`cached_contact`: the rejection tests, then the
 //! warm-started narrow phase).
 //!
@@ -20,10 +22,11 @@
 use super::boundary::periodic::PeriodicCell;
 use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
-use super::contact::sphere::sphere_sphere;
-use super::contact::{ContactEnergy, PairResult};
+use super::contact::sphere::{sphere_sphere, SphereContact};
+use super::contact::PairResult;
 use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
+use super::pair_lanes::{SphereLanes, BATCH};
 use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -31,16 +34,11 @@ use rayon::prelude::*;
 /// Pairs per parallel task in the force loop (fits the u16 slot lists).
 pub const PAIR_CHUNK: usize = 2048;
 
-/// Touching sphere pairs per batch of the staged law (pass 2).
-const BATCH: usize = 32;
-
 /// One contact of a batch between the two stages of pass 2.
 #[derive(Clone, Copy, Debug, Default)]
 struct Staged {
-    /// Slot in the chunk, and the two particles.
+    /// Slot in the chunk.
     k: usize,
-    i: usize,
-    j: usize,
     /// Index into the pair laws.
     law: usize,
     geometry: PairGeometry,
@@ -75,7 +73,7 @@ pub struct PairSlots<'s> {
     pub history: &'s mut [Vector3<f64>],
     pub warm: &'s mut [Vector3<f64>],
     pub result: &'s mut [PairResult],
-    pub energy: &'s mut [ContactEnergy],
+    pub energy: &'s mut [super::contact::ContactEnergy],
     pub touching: &'s mut [bool],
 }
 
@@ -124,16 +122,58 @@ impl PairLoop<'_> {
             let k = k as usize;
             slots.clear(k);
         }
-        // Pass 2 in two stages per batch: geometry and kinematics of every
-        // contact of the batch, then the law on each. Each stage is a short
-        // loop of independent iterations, so the core overlaps the long
-        // dependency chains (square roots, divisions) of several contacts.
+        if self.record_energy {
+            self.staged_contacts(base, &touching_slots[..touching], &mut slots, summary);
+        } else {
+            self.contacts_in_lanes(base, &touching_slots[..touching], &mut slots, summary);
+        }
+    }
+
+    /// Pass 2 in SIMD lanes ([`SphereLanes`]): the touching pairs in
+    /// `touching` (slots of the chunk at `base`), a batch at a time.
+    fn contacts_in_lanes(
+        &self,
+        base: usize,
+        touching: &[u16],
+        slots: &mut PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) {
+        let mut lanes = SphereLanes::default();
+        for batch in touching.chunks(BATCH) {
+            for (lane, &k) in batch.iter().enumerate() {
+                let k = k as usize;
+                let (a, b) = self.pair_bodies(base + k);
+                let (branch, _) = self.branch(base + k, a, b);
+                let law = &self.laws[self.law_index(a, b)];
+                lanes.load(lane, (a, b), branch, self.cell, law, slots.history[k]);
+            }
+            lanes.run(self.dt, self.cell.is_some());
+            for (lane, &k) in batch.iter().enumerate() {
+                let k = k as usize;
+                slots.history[k] = lanes.spring(lane);
+                slots.result[k] = lanes.result(lane);
+                self.noted(base, k, slots, summary);
+            }
+        }
+    }
+
+    /// Pass 2 with the energy audit on, in two stages per batch: geometry
+    /// and kinematics of every contact of the batch, then the law on each,
+    /// its energy terms kept. Each stage is a short loop of independent
+    /// iterations, so the core overlaps the long dependency chains (square
+    /// roots, divisions) of several contacts.
+    fn staged_contacts(
+        &self,
+        base: usize,
+        touching: &[u16],
+        slots: &mut PairSlots<'_>,
+        summary: &mut GatherSummary,
+    ) {
         let mut staged = [Staged::default(); BATCH];
-        for batch in touching_slots[..touching].chunks(BATCH) {
+        for batch in touching.chunks(BATCH) {
             for (&k, stage) in batch.iter().zip(staged.iter_mut()) {
                 let k = k as usize;
-                let (i, j) = (pair_i[k] as usize, pair_j[k] as usize);
-                let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                let (a, b) = self.pair_bodies(base + k);
                 let (branch, _) = self.branch(base + k, a, b);
                 let geometry =
                     sphere_pair(a, b, branch).expect("pass 1 found the spheres overlapping");
@@ -141,8 +181,6 @@ impl PairLoop<'_> {
                 let law = self.law_index(a, b);
                 *stage = Staged {
                     k,
-                    i,
-                    j,
                     law,
                     geometry,
                     motion,
@@ -158,7 +196,8 @@ impl PairLoop<'_> {
                     &mut slots.result[k],
                     self.dt,
                 );
-                self.noted(base, k, (stage.i, stage.j), &f, &mut slots, summary);
+                self.noted(base, k, slots, summary);
+                slots.energy[k] = f.energy();
             }
         }
     }
@@ -210,6 +249,15 @@ impl PairLoop<'_> {
         None
     }
 
+    /// The two bodies of list pair `k`.
+    #[inline(always)]
+    fn pair_bodies(&self, k: usize) -> (&ContactBody, &ContactBody) {
+        (
+            &self.bodies[self.pair_i[k] as usize],
+            &self.bodies[self.pair_j[k] as usize],
+        )
+    }
+
     /// Index into `laws` of the pair of bodies `a`, `b`.
     #[inline(always)]
     fn law_index(&self, a: &ContactBody, b: &ContactBody) -> usize {
@@ -247,23 +295,22 @@ impl PairLoop<'_> {
             &mut slots.result[k],
             self.dt,
         );
-        self.noted(base, k, (i, j), &f, slots, summary);
+        self.noted(base, k, slots, summary);
+        if self.record_energy {
+            slots.energy[k] = f.energy();
+        }
     }
 
-    /// After the law on slot `k` (particles `i`, `j`): note the result in
-    /// `summary`, set the touching flag, keep the energy terms.
+    /// After the law on slot `k` of the chunk at `base`: note the result
+    /// in `summary`, set the touching flag.
     #[inline(always)]
-    fn noted(
-        &self,
-        base: usize,
-        k: usize,
-        (i, j): (usize, usize),
-        f: &ContactForce,
-        slots: &mut PairSlots<'_>,
-        summary: &mut GatherSummary,
-    ) {
+    fn noted(&self, base: usize, k: usize, slots: &mut PairSlots<'_>, summary: &mut GatherSummary) {
         let r = &slots.result[k];
         if r.overlap > self.safe_overlap && summary.excessive_pair.is_none() {
+            let (i, j) = (
+                self.pair_i[base + k] as usize,
+                self.pair_j[base + k] as usize,
+            );
             let smaller = self.semi_axes[i].min().min(self.semi_axes[j].min());
             if r.overlap > MAX_OVERLAP_RATIO * smaller {
                 summary.excessive_pair = Some(base + k);
@@ -271,43 +318,54 @@ impl PairLoop<'_> {
         }
         summary.note_pair(r, base + k);
         slots.touching[k] = true;
-        if self.record_energy {
-            slots.energy[k] = f.energy();
-        }
     }
 }
 
 /// Contact geometry of one pair, whatever the shapes.
 #[derive(Clone, Copy, Debug, Default)]
-struct PairGeometry {
-    overlap: f64,
+pub(super) struct PairGeometry {
+    pub overlap: f64,
     /// Unit normal from i to j.
-    normal: Vector3<f64>,
+    pub normal: Vector3<f64>,
     /// Middle of the overlap (m).
-    point: Vector3<f64>,
+    pub point: Vector3<f64>,
     /// Torque arms from the centroids of i and j to `point` (m).
-    arm_i: Vector3<f64>,
-    arm_j: Vector3<f64>,
+    pub arm_i: Vector3<f64>,
+    pub arm_j: Vector3<f64>,
     /// Hertz R* (m).
-    radius_effective: f64,
+    pub radius_effective: f64,
 }
 
-/// The sphere fast path: exact overlap, normal i → j, point at the middle
-/// of the overlap `x_i + n (r_i − δ/2)`, `R* = r_i r_j / (r_i + r_j)`;
-/// `branch = x_j − x_i` (through the periodic image of j when there is one).
+/// The sphere fast path: the contact of `a` and `b` if they overlap
+/// ([`sphere_geometry`]); `branch = x_j − x_i` (through the periodic image
+/// of j when there is one).
 #[inline]
 fn sphere_pair(a: &ContactBody, b: &ContactBody, branch: Vector3<f64>) -> Option<PairGeometry> {
     let (ri, rj) = (a.radius, b.radius);
-    let g = sphere_sphere(branch, ri, rj)?;
-    let arm_i = g.normal * (ri - 0.5 * g.overlap);
-    Some(PairGeometry {
-        overlap: g.overlap,
-        normal: g.normal,
-        point: a.position + arm_i,
+    let contact = sphere_sphere(branch, ri, rj)?;
+    Some(sphere_geometry(a.position, ri, rj, &contact))
+}
+
+/// The pair geometry of touching spheres i (centre `position_i`, radius
+/// `ri`) and j (`rj`): normal i → j, point at the middle of the overlap
+/// `x_i + n (r_i − δ/2)`, arms `n (r_i − δ/2)` and `−n (r_j − δ/2)`,
+/// `R* = r_i r_j / (r_i + r_j)`.
+#[inline(always)]
+pub(super) fn sphere_geometry(
+    position_i: Vector3<f64>,
+    ri: f64,
+    rj: f64,
+    contact: &SphereContact,
+) -> PairGeometry {
+    let arm_i = contact.normal * (ri - 0.5 * contact.overlap);
+    PairGeometry {
+        overlap: contact.overlap,
+        normal: contact.normal,
+        point: position_i + arm_i,
         arm_i,
-        arm_j: -g.normal * (rj - 0.5 * g.overlap),
+        arm_j: -contact.normal * (rj - 0.5 * contact.overlap),
         radius_effective: ri * rj / (ri + rj),
-    })
+    }
 }
 
 /// The branch vector x_j − x_i of pair `k` and j's periodic image offset

@@ -18,24 +18,27 @@ pub struct SphereContact {
 #[inline]
 pub fn sphere_sphere(branch: Vector3<f64>, radius_a: f64, radius_b: f64) -> Option<SphereContact> {
     let reach = radius_a + radius_b;
-    let distance_squared = branch.norm_squared();
-    if distance_squared >= reach * reach {
+    if branch.norm_squared() >= reach * reach {
         return None;
     }
-    if distance_squared == 0.0 {
-        // Coincident centres: no normal exists; report the full overlap so
-        // the overlap guard stops the run with a message.
-        return Some(SphereContact {
-            overlap: reach,
-            normal: Vector3::x(),
-            distance: 0.0,
-        });
-    }
-    let distance = distance_squared.sqrt();
-    Some(SphereContact {
+    Some(overlapping_spheres(branch, radius_a, radius_b))
+}
+
+/// The contact of two spheres known to overlap, `|branch| < r_a + r_b`,
+/// without a branch on the data (the pair loop runs it in SIMD lanes):
+/// δ = r_a + r_b − |l|, n = l / |l|. Coincident centres have no normal;
+/// they get n = x̂ (and the full overlap r_a + r_b), so the overlap guard
+/// stops the run with a message.
+#[inline(always)]
+pub fn overlapping_spheres(branch: Vector3<f64>, radius_a: f64, radius_b: f64) -> SphereContact {
+    let reach = radius_a + radius_b;
+    let distance = branch.norm_squared().sqrt();
+    let coincident = distance == 0.0;
+    // One division, not three.
+    let normal = branch * (1.0 / distance);
+    SphereContact {
         overlap: reach - distance,
-        // One division, not three.
-        normal: branch * (1.0 / distance),
+        normal: if coincident { Vector3::x() } else { normal },
         distance,
-    })
+    }
 }

@@ -1,0 +1,394 @@
+//! The touching sphere pairs of one batch in SIMD lanes.
+//!
+//! Pass 2 of the sphere pair loop (`pair_loop`) spends its time in one
+//! long dependency chain per contact: distance (square root, division) →
+//! contact radius (square root) → normal damping (square root) → tangent
+//! plane (division, square root) → tangential magnitude (square root) →
+//! Coulomb test. One contact at a time the core overlaps too few of them.
+//! Here a batch of [`BATCH`] contacts is laid out component by component
+//! (structure of arrays): the gather copies what each contact reads of its
+//! two bodies, its law and its spring into the lanes, one loop over the
+//! lanes runs the geometry, the kinematics and the law for every lane —
+//! the compiler vectorises it, two (SSE2) or four (AVX2) contacts per
+//! instruction — and the scatter writes each contact's result to its slot.
+//!
+//! The loop body is the scalar code of the other paths
+//! ([`overlapping_spheres`], [`sphere_geometry`], [`hertz_mindlin`]); its
+//! few data-dependent choices (coincident centres, an empty spring, the
+//! Coulomb limit) have both sides free of side effects, so the compiler
+//! computes both and selects per lane. A lane gives the scalar path's
+//! result bit for bit: IEEE arithmetic is the same in a lane, and Rust
+//! never contracts a product and a sum into an FMA. The energy audit
+//! needs more of each contact than the lanes keep, so a run with the audit
+//! on takes the scalar path; `tests/dem_gather.rs` runs one lattice both
+//! ways and compares the bits.
+
+use super::boundary::periodic::PeriodicCell;
+use super::contact::body::{effective_mass, ContactBody};
+use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use super::contact::sphere::overlapping_spheres;
+use super::contact::PairResult;
+use super::material::PairLaw;
+use super::pair_loop::sphere_geometry;
+use nalgebra::Vector3;
+
+/// Contacts per batch: the lanes of a batch (≈ 13 kB) stay in L1.
+pub const BATCH: usize = 32;
+
+/// One number per lane.
+type Lane = [f64; BATCH];
+/// One vector per lane, component by component: `v[c][lane]`.
+type Lane3 = [Lane; 3];
+
+/// What the lanes read and write of a batch of touching sphere pairs. A
+/// batch shorter than [`BATCH`] leaves the last lanes holding whatever
+/// they held; they are computed and ignored.
+#[derive(Clone)]
+pub struct SphereLanes {
+    /// Branch vector x_j − x_i, through j's periodic image (m).
+    branch: Lane3,
+    position_i: Lane3,
+    radius_i: Lane,
+    radius_j: Lane,
+    velocity_i: Lane3,
+    velocity_j: Lane3,
+    spin_i: Lane3,
+    spin_j: Lane3,
+    /// The affine velocity `L l` of j's image relative to i (m/s; periodic
+    /// cell only).
+    affine: Lane3,
+    mass_effective: Lane,
+    young: Lane,
+    shear: Lane,
+    friction: Lane,
+    damping_normal: Lane,
+    damping_tangential: Lane,
+    /// The tangential spring F_s: this step's history in, the new one out (N).
+    spring: Lane3,
+    // What the law returns.
+    overlap: Lane,
+    normal: Lane3,
+    point: Lane3,
+    force: Lane3,
+    torque_i: Lane3,
+    torque_j: Lane3,
+    normal_force: Lane,
+    tangential_force: Lane,
+    normal_stiffness: Lane,
+}
+
+impl Default for SphereLanes {
+    fn default() -> Self {
+        let lane = [0.0; BATCH];
+        let lane3 = [lane; 3];
+        SphereLanes {
+            branch: lane3,
+            position_i: lane3,
+            radius_i: lane,
+            radius_j: lane,
+            velocity_i: lane3,
+            velocity_j: lane3,
+            spin_i: lane3,
+            spin_j: lane3,
+            affine: lane3,
+            mass_effective: lane,
+            young: lane,
+            shear: lane,
+            friction: lane,
+            damping_normal: lane,
+            damping_tangential: lane,
+            spring: lane3,
+            overlap: lane,
+            normal: lane3,
+            point: lane3,
+            force: lane3,
+            torque_i: lane3,
+            torque_j: lane3,
+            normal_force: lane,
+            tangential_force: lane,
+            normal_stiffness: lane,
+        }
+    }
+}
+
+#[inline(always)]
+fn get(v: &Lane3, lane: usize) -> Vector3<f64> {
+    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
+}
+
+#[inline(always)]
+fn put(v: &mut Lane3, lane: usize, x: Vector3<f64>) {
+    v[0][lane] = x.x;
+    v[1][lane] = x.y;
+    v[2][lane] = x.z;
+}
+
+impl SphereLanes {
+    /// Copy into lane `lane` the touching pair of bodies `a` (i) and `b`
+    /// (j) with branch vector `branch`, law `law` and tangential spring
+    /// `spring`.
+    #[inline(always)]
+    pub fn load(
+        &mut self,
+        lane: usize,
+        (a, b): (&ContactBody, &ContactBody),
+        branch: Vector3<f64>,
+        cell: Option<&PeriodicCell>,
+        law: &PairLaw,
+        spring: Vector3<f64>,
+    ) {
+        put(&mut self.branch, lane, branch);
+        put(&mut self.position_i, lane, a.position);
+        self.radius_i[lane] = a.radius;
+        self.radius_j[lane] = b.radius;
+        put(&mut self.velocity_i, lane, a.velocity);
+        put(&mut self.velocity_j, lane, b.velocity);
+        put(&mut self.spin_i, lane, a.angular_velocity);
+        put(&mut self.spin_j, lane, b.angular_velocity);
+        if let Some(c) = cell {
+            put(&mut self.affine, lane, c.velocity_gradient * branch);
+        }
+        self.mass_effective[lane] = effective_mass(a, b);
+        self.young[lane] = law.effective_young;
+        self.shear[lane] = law.effective_shear;
+        self.friction[lane] = law.friction;
+        self.damping_normal[lane] = law.normal_damping_ratio;
+        self.damping_tangential[lane] = law.tangential_damping_ratio;
+        put(&mut self.spring, lane, spring);
+    }
+
+    /// Geometry, kinematics and law of every lane, time step `dt` (s);
+    /// `periodic`: add the affine velocity of the cell. On a CPU with AVX2
+    /// the lanes run four to an instruction (the same IEEE operations, so
+    /// the same bits as two to an instruction with SSE2).
+    pub fn run(&mut self, dt: f64, periodic: bool) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked on the line above.
+            unsafe { self.run_avx2(dt, periodic) };
+            return;
+        }
+        self.run_portable(dt, periodic);
+    }
+
+    /// [`run`](Self::run) compiled for the target's baseline (SSE2 on
+    /// x86-64).
+    pub fn run_portable(&mut self, dt: f64, periodic: bool) {
+        if periodic {
+            self.lanes::<true>(dt);
+        } else {
+            self.lanes::<false>(dt);
+        }
+    }
+
+    /// [`run`](Self::run) compiled with AVX2 (no FMA: a fused product and
+    /// sum rounds once, and would change the bits).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn run_avx2(&mut self, dt: f64, periodic: bool) {
+        if periodic {
+            self.lanes::<true>(dt);
+        } else {
+            self.lanes::<false>(dt);
+        }
+    }
+
+    #[inline(always)]
+    fn lanes<const PERIODIC: bool>(&mut self, dt: f64) {
+        for lane in 0..BATCH {
+            let branch = get(&self.branch, lane);
+            let (radius_i, radius_j) = (self.radius_i[lane], self.radius_j[lane]);
+            let contact = overlapping_spheres(branch, radius_i, radius_j);
+            let g = sphere_geometry(get(&self.position_i, lane), radius_i, radius_j, &contact);
+            let velocity_i = get(&self.velocity_i, lane) + get(&self.spin_i, lane).cross(&g.arm_i);
+            let velocity_j = get(&self.velocity_j, lane) + get(&self.spin_j, lane).cross(&g.arm_j);
+            let mut relative_velocity = velocity_j - velocity_i;
+            if PERIODIC {
+                relative_velocity += get(&self.affine, lane);
+            }
+            let kinematics = ContactKinematics {
+                overlap: g.overlap,
+                normal: g.normal,
+                relative_velocity,
+                radius_effective: g.radius_effective,
+                mass_effective: self.mass_effective[lane],
+                // Only the energy audit's friction work reads it.
+                previous_overlap: 0.0,
+            };
+            let law = PairLaw {
+                effective_young: self.young[lane],
+                effective_shear: self.shear[lane],
+                friction: self.friction[lane],
+                normal_damping_ratio: self.damping_normal[lane],
+                tangential_damping_ratio: self.damping_tangential[lane],
+            };
+            let mut spring = get(&self.spring, lane);
+            let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
+            put(&mut self.spring, lane, spring);
+            self.overlap[lane] = g.overlap;
+            put(&mut self.normal, lane, g.normal);
+            put(&mut self.point, lane, g.point);
+            put(&mut self.force, lane, f.force);
+            put(&mut self.torque_i, lane, g.arm_i.cross(&f.force));
+            put(&mut self.torque_j, lane, g.arm_j.cross(&(-f.force)));
+            self.normal_force[lane] = f.normal_force;
+            self.tangential_force[lane] = f.tangential_force;
+            self.normal_stiffness[lane] = f.normal_stiffness;
+        }
+    }
+
+    /// The result of lane `lane` (the same record the scalar path writes).
+    #[inline(always)]
+    pub fn result(&self, lane: usize) -> PairResult {
+        PairResult {
+            force: get(&self.force, lane),
+            torque_i: get(&self.torque_i, lane),
+            torque_j: get(&self.torque_j, lane),
+            overlap: self.overlap[lane],
+            normal_force: self.normal_force[lane],
+            tangential_force: self.tangential_force[lane],
+            normal_stiffness: self.normal_stiffness[lane],
+            mass_effective: self.mass_effective[lane],
+            point: get(&self.point, lane),
+            normal: get(&self.normal, lane),
+        }
+    }
+
+    /// The new tangential spring of lane `lane` (N).
+    #[inline(always)]
+    pub fn spring(&self, lane: usize) -> Vector3<f64> {
+        get(&self.spring, lane)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dem::boundary::periodic::PeriodicCell;
+
+    /// Weyl sequence in [0, 1): deterministic, no dependency.
+    fn uniform(k: usize) -> f64 {
+        (k as f64 * 0.618_033_988_749_895).fract()
+    }
+
+    /// A body of radius 0.5–1.5 mm at `position` with velocity and spin of
+    /// a few cm/s and a few hundred rad/s drawn from `k`.
+    fn body(k: usize, position: Vector3<f64>, fixed: bool) -> ContactBody {
+        let u = |m: usize| uniform(k * 7 + m) - 0.5;
+        ContactBody {
+            position,
+            radius: 1e-3 * (1.0 + u(1)),
+            velocity: Vector3::new(u(2), u(3), u(4)) * 0.1,
+            mass: 1e-5 * (1.0 + u(5)),
+            angular_velocity: Vector3::new(u(6), u(7), u(8)) * 500.0,
+            material: 0,
+            sphere: true,
+            fixed,
+        }
+    }
+
+    /// A batch of every kind of contact: overlaps from 1e-9 m to half a
+    /// radius, springs from zero to far beyond Coulomb (sliding), a fixed
+    /// body, coincident centres; through a sheared cell when `cell` is set.
+    fn loaded(batch: usize, cell: Option<&PeriodicCell>) -> SphereLanes {
+        let law = PairLaw {
+            effective_young: 3.7e10,
+            effective_shear: 1.5e10,
+            friction: 0.5,
+            normal_damping_ratio: 0.3,
+            tangential_damping_ratio: 0.3,
+        };
+        let mut lanes = SphereLanes::default();
+        for lane in 0..BATCH {
+            let k = batch * BATCH + lane + 1;
+            let u = |m: usize| uniform(k * 13 + m) - 0.5;
+            let a = body(2 * k, Vector3::new(u(1), u(2), u(3)) * 1e-2, false);
+            let mut b = body(2 * k + 1, Vector3::zeros(), lane == 5);
+            let direction = Vector3::new(u(4), u(5), u(6)).normalize();
+            let overlap = (a.radius + b.radius) * 10f64.powf(-1.0 - 7.0 * uniform(k * 13 + 7));
+            let distance = if lane == 3 {
+                0.0
+            } else {
+                a.radius + b.radius - overlap
+            };
+            b.position = a.position + direction * distance;
+            let spring = Vector3::new(u(8), u(9), u(10)) * 10f64.powf(3.0 * u(11)) * 0.1;
+            let spring = if lane == 7 { Vector3::zeros() } else { spring };
+            lanes.load(lane, (&a, &b), b.position - a.position, cell, &law, spring);
+        }
+        lanes
+    }
+
+    /// Every number a lane returns, as bits.
+    fn bits(lanes: &SphereLanes) -> Vec<u64> {
+        (0..BATCH)
+            .flat_map(|lane| {
+                let r = lanes.result(lane);
+                let vectors = [r.force, r.torque_i, r.torque_j, r.point, r.normal];
+                let scalars = [
+                    r.overlap,
+                    r.normal_force,
+                    r.tangential_force,
+                    r.normal_stiffness,
+                    r.mass_effective,
+                ];
+                vectors
+                    .into_iter()
+                    .chain([lanes.spring(lane)])
+                    .flat_map(|v| [v.x, v.y, v.z])
+                    .chain(scalars)
+                    .map(f64::to_bits)
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    /// The AVX2 build of the lanes (four to an instruction) returns the
+    /// bits of the baseline build (two to an instruction, or one), with and
+    /// without a periodic cell; and the batches do slide, stick, and meet
+    /// the coincident-centre lane.
+    #[test]
+    fn avx2_lanes_give_the_bits_of_the_baseline_lanes() {
+        let mut cell = PeriodicCell::new_box(Vector3::zeros(), Vector3::repeat(0.02));
+        cell.velocity_gradient[(0, 1)] = 300.0;
+        let (mut sliding, mut sticking) = (0, 0);
+        for batch in 0..40 {
+            for cell in [None, Some(&cell)] {
+                let mut portable = loaded(batch, cell);
+                portable.run_portable(5e-7, cell.is_some());
+                for lane in 0..BATCH {
+                    let r = portable.result(lane);
+                    let limit = 0.5 * r.normal_force;
+                    assert!(r.tangential_force <= limit * (1.0 + 1e-12), "Coulomb");
+                    if r.tangential_force >= limit * (1.0 - 1e-12) {
+                        sliding += 1;
+                    } else {
+                        sticking += 1;
+                    }
+                }
+                assert_eq!(
+                    portable.result(3).normal,
+                    Vector3::x(),
+                    "coincident centres"
+                );
+                if !std::arch::is_x86_feature_detected!("avx2") {
+                    continue;
+                }
+                let mut avx2 = loaded(batch, cell);
+                // SAFETY: AVX2 is present, checked above.
+                unsafe { avx2.run_avx2(5e-7, cell.is_some()) };
+                assert!(
+                    bits(&avx2) == bits(&portable),
+                    "batch {batch}, cell {cell:?}"
+                );
+            }
+        }
+        assert!(
+            sliding > 200 && sticking > 200,
+            "{sliding} sliding, {sticking} sticking"
+        );
+    }
+}
