@@ -48,8 +48,12 @@ fn friction_material() -> Material {
 
 /// The jittered lattice of [`packed_box`] and the box's edge lengths (m).
 fn lattice() -> (Vec<ParticleSeed>, (f64, f64, f64)) {
+    lattice_of(6, 5, 10)
+}
+
+/// The jittered lattice of nx × ny × nz spheres and its edge lengths (m).
+fn lattice_of(nx: usize, ny: usize, nz: usize) -> (Vec<ParticleSeed>, (f64, f64, f64)) {
     let pitch = 1.99 * R;
-    let (nx, ny, nz) = (6, 5, 10);
     let mut seeds = Vec::new();
     for c in 0..nz {
         for b in 0..ny {
@@ -171,6 +175,44 @@ fn gather_is_bit_identical_for_one_and_two_threads() {
         })
     };
     assert_eq!(forces(1), forces(2));
+}
+
+/// One thread evaluates the forces in one pass (the gather of each
+/// particle right after the pair-loop chunk that completes it), two threads
+/// in three parallel loops; on a lattice of 2,160 spheres, whose pairs fill
+/// more than two chunks of the pair loop (2,048 pairs each), so particles
+/// straddle chunk boundaries, the forces and trajectories are the same bits.
+#[test]
+fn one_pass_forces_over_many_pair_chunks_equal_the_parallel_ones() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let (seeds, _) = lattice_of(12, 12, 15);
+            let mut s = system(friction_material(), &seeds, Vec::new(), 2e-8);
+            s.gravity = Vector3::new(0.0, 0.0, -9.81);
+            s.energy.disabled = true;
+            for _ in 0..300 {
+                s.step().unwrap();
+            }
+            let bits = s
+                .particles
+                .position
+                .iter()
+                .chain(&s.particles.force)
+                .chain(&s.particles.torque)
+                .flat_map(|x| x.map(f64::to_bits).data.0[0])
+                .collect::<Vec<_>>();
+            (bits, s.neighbours.len(), s.contacts.touching())
+        })
+    };
+    let (one, pairs, touching) = run(1);
+    let (two, _, _) = run(2);
+    assert!(pairs > 2 * 2048, "{pairs} pairs: not three chunks");
+    assert!(touching > 1000, "{touching} touching pairs");
+    assert!(one == two, "one pass and the parallel loops differ");
 }
 
 /// The pair loop of a sphere-only system (two passes: which pairs touch,

@@ -280,6 +280,16 @@ impl NeighbourList {
         self.first_pair[m] as usize..self.first_pair[m + 1] as usize
     }
 
+    /// How many particles have all their pairs before list index `done`
+    /// (needs [`Self::index_by_particle`]): the list is sorted by the first
+    /// particle and i < j in every pair, so particle m's pairs as second
+    /// body come before its pairs as first body, and m is complete once
+    /// its range as first body ends at or before `done`.
+    #[inline]
+    pub fn particles_done(&self, done: usize) -> usize {
+        self.first_pair[1..].partition_point(|&end| end as usize <= done)
+    }
+
     /// The pairs (list indices, ascending) in which particle m is the
     /// second body (needs [`Self::index_by_particle`]).
     #[inline]

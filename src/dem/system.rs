@@ -25,18 +25,20 @@ use super::boundary::near_walls::NearWalls;
 use super::boundary::periodic::PeriodicCell;
 use super::boundary::wall::{wall_bit, Wall, WallMotion};
 use super::broadphase::NeighbourList;
-use super::contact::body::{refresh_bodies, ContactBody};
+use super::contact::body::ContactBody;
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::{ContactEnergy, PairContacts, PairResult};
 use super::ellipsoid::{ellipsoid_plane_contact, EllipsoidPose};
 use super::energy::EnergyAudit;
 use super::integrate;
 use super::material::{Material, PairLaw};
-use super::pair_loop::{safe_overlap, PairLoop, PairSlots, PAIR_CHUNK};
+use super::pair_loop::PairLoop;
 use super::particles::{ParticleShape, Particles};
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
 use rayon::prelude::*;
+
+mod gather;
 
 /// Overlap beyond this fraction of the smaller radius stops the run.
 pub const MAX_OVERLAP_RATIO: f64 = 0.05;
@@ -371,9 +373,13 @@ impl DemSystem {
         if !self.poses.is_empty() {
             self.refresh_poses();
         }
-        self.pair_forces()?;
-        self.wall_forces();
-        self.accumulate()?;
+        if rayon::current_num_threads() == 1 {
+            self.forces_in_one_pass()?;
+        } else {
+            self.pair_forces()?;
+            self.wall_forces();
+            self.accumulate()?;
+        }
         if self.step.is_multiple_of(super::stability::CHECK_EVERY) {
             super::stability::check_particle_stability(self)?;
         }
@@ -397,21 +403,12 @@ impl DemSystem {
             .sum()
     }
 
-    /// The parallel pair loop: each pair writes only its own slots. A
-    /// narrow-phase failure stops the run naming the pair (the first failing
-    /// pair in list order, whatever the thread count).
-    fn pair_forces(&mut self) -> Result<()> {
-        refresh_bodies(&self.particles, &mut self.bodies);
-        let pairs = self.contacts.history.len();
-        if self.contacts.warm_normal.len() != pairs {
-            self.contacts.warm_normal = vec![Vector3::zeros(); pairs];
-        }
-        if self.contacts.energy.len() != pairs {
-            self.contacts.energy = vec![ContactEnergy::default(); pairs];
-        }
-        self.contacts.ensure_touching_flags();
-        self.gather_scratch.safe_overlap = safe_overlap(&self.particles.semi_axes);
-        let pair_loop = PairLoop {
+    // `pair_forces`, `accumulate` and the one-pass force evaluation: `gather.rs`.
+
+    /// What every chunk of the pair loop reads (after `prepare_pairs`),
+    /// with the overlap guard's threshold `safe_overlap` (m).
+    fn pair_loop(&self, safe_overlap: f64) -> PairLoop<'_> {
+        PairLoop {
             bodies: &self.bodies,
             poses: &self.poses,
             pair_i: &self.neighbours.pair_i,
@@ -421,42 +418,9 @@ impl DemSystem {
             laws: &self.pair_laws,
             n_materials: self.materials.len(),
             semi_axes: &self.particles.semi_axes,
-            safe_overlap: self.gather_scratch.safe_overlap,
+            safe_overlap,
             dt: self.dt,
             record_energy: !self.energy.disabled,
-        };
-        let summaries = &mut self.gather_scratch.pairs;
-        summaries.clear();
-        summaries.resize(pairs.div_ceil(PAIR_CHUNK), GatherSummary::default());
-        let failure = self
-            .contacts
-            .history
-            .par_chunks_mut(PAIR_CHUNK)
-            .zip(self.contacts.warm_normal.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.contacts.result.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.contacts.energy.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.contacts.touching.par_chunks_mut(PAIR_CHUNK))
-            .zip(summaries.par_iter_mut())
-            .enumerate()
-            .filter_map(
-                |(c, (((((history, warm), result), energy), touching), summary))| {
-                    let slots = PairSlots {
-                        history,
-                        warm,
-                        result,
-                        energy,
-                        touching,
-                    };
-                    pair_loop.chunk(c * PAIR_CHUNK, slots, summary)
-                },
-            )
-            .min_by_key(|failure| failure.0);
-        match failure {
-            None => Ok(()),
-            Some((_, i, j, reason)) => Err(FexdemError::Simulation(format!(
-                "step {}: the contact of particles {i} and {j} could not be resolved: {reason}",
-                self.step
-            ))),
         }
     }
 
@@ -569,113 +533,6 @@ impl DemSystem {
                     *touching = mask;
                 }
             });
-    }
-
-    /// Gather the pair, wall and load results onto the particles, and
-    /// check overlaps and the stable time step (pair contacts were noted by
-    /// the pair loop, wall contacts are noted here).
-    ///
-    /// In parallel over chunks of particles, each particle summing its own
-    /// contacts in list order (pairs where it is the second body, then
-    /// those where it is the first, then its walls): the same additions in
-    /// the same order as a serial scatter over the list, so the forces do
-    /// not depend on the thread count. The wall resultants are summed per
-    /// chunk of [`GATHER_CHUNK`] particles and then over the chunks in
-    /// order (fixed chunks: the same sums for any thread count).
-    fn accumulate(&mut self) -> Result<()> {
-        let n = self.particles.len();
-        let n_walls = self.walls.len();
-        self.neighbours.index_by_particle(n);
-        let n_chunks = n.div_ceil(GATHER_CHUNK);
-        let scratch = &mut self.gather_scratch;
-        scratch.chunks.clear();
-        scratch.chunks.resize(n_chunks, GatherSummary::default());
-        scratch.walls.clear();
-        scratch
-            .walls
-            .resize(n_chunks * n_walls.max(1), WallSums::default());
-        let neighbours = &self.neighbours;
-        let results = &self.contacts.result;
-        let wall_results = &self.wall_results;
-        let wall_touching = &self.wall_touching;
-        let p = &mut self.particles;
-        let semi_axes = &p.semi_axes;
-        let safe_overlap = scratch.safe_overlap;
-        p.force
-            .par_chunks_mut(GATHER_CHUNK)
-            .zip(p.torque.par_chunks_mut(GATHER_CHUNK))
-            .zip(scratch.chunks.par_iter_mut())
-            .zip(scratch.walls.par_chunks_mut(n_walls.max(1)))
-            .enumerate()
-            .for_each(|(c, (((force, torque), summary), wall_sums))| {
-                for (offset, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                    let m = c * GATHER_CHUNK + offset;
-                    let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
-                    // A pair that does not touch holds a zero result
-                    // (`PairContacts` invariant): adding it changes no bit,
-                    // and the loops have no data-dependent branch.
-                    for &k in neighbours.pairs_as_second(m) {
-                        let r = &results[k as usize];
-                        sum_f -= r.force;
-                        sum_t += r.torque_j;
-                    }
-                    for r in &results[neighbours.pairs_as_first(m)] {
-                        sum_f += r.force;
-                        sum_t += r.torque_i;
-                    }
-                    let touching = wall_touching.get(m).copied().unwrap_or(0);
-                    // (most particles touch no wall: the whole loop is skipped)
-                    let walls = if touching == 0 { 0 } else { n_walls };
-                    for (w, sums) in wall_sums.iter_mut().enumerate().take(walls) {
-                        if touching & wall_bit(w) == 0 {
-                            continue;
-                        }
-                        let slot = m * n_walls + w;
-                        let r = &wall_results[slot];
-                        if r.overlap <= 0.0 {
-                            continue;
-                        }
-                        if r.overlap > safe_overlap
-                            && r.overlap > MAX_OVERLAP_RATIO * semi_axes[m].min()
-                            && summary.excessive_wall.is_none()
-                        {
-                            summary.excessive_wall = Some(slot);
-                        }
-                        summary.note_wall(r, slot);
-                        sum_f += r.force;
-                        sum_t += r.torque_i;
-                        sums.force -= r.force;
-                        sums.stiffness += r.normal_stiffness;
-                        sums.contacts += 1;
-                    }
-                    *f = sum_f;
-                    *t = sum_t;
-                }
-            });
-        for load in &self.loads {
-            p.force[load.particle] += load.force;
-            p.torque[load.particle] += load.torque();
-        }
-        for (w, wall) in self.walls.iter_mut().enumerate() {
-            wall.force = Vector3::zeros();
-            wall.stiffness = 0.0;
-            wall.contacts = 0;
-            for c in 0..n_chunks {
-                let sums = &scratch.walls[c * n_walls + w];
-                wall.force += sums.force;
-                wall.stiffness += sums.stiffness;
-                wall.contacts += sums.contacts;
-            }
-        }
-        // The pair chunks' findings with the gather's (first index,
-        // stiffest with the lowest index of equals: the same in any order
-        // of combination).
-        let summary = scratch
-            .pairs
-            .iter()
-            .chain(&scratch.chunks)
-            .fold(GatherSummary::default(), |a, b| a.then(b));
-        self.check_gathered(&summary)
     }
 
     /// The overlap guard and the stable-step check on what the gather found.

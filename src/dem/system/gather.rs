@@ -1,0 +1,320 @@
+//! The force evaluation after the neighbour list: the pair loop
+//! (`pair_loop`), the particle–wall loop and the gather of every contact
+//! onto its particles, in two schedules with the same bits.
+//!
+//! Each particle sums its own contacts in list order — the pairs where it
+//! is the second body, then those where it is the first, then its walls —
+//! the same additions in the same order as a serial scatter over the list,
+//! so the forces do not depend on the thread count. The wall resultants
+//! are summed per chunk of [`GATHER_CHUNK`] particles and then over the
+//! chunks in order (fixed chunks: the same sums for any thread count).
+//!
+//! * **In parallel** (more than one thread): the pair loop over all pairs,
+//!   the walls, then the gather over all particles.
+//! * **In one pass** (one thread): the walls first (they do not depend on
+//!   the pairs), then the pair loop a chunk at a time, and after each chunk
+//!   the gather of every particle whose pairs are all done. The list is
+//!   sorted by the first particle, so once the pairs of particle m as first
+//!   body are done, those where it is the second body (earlier in the
+//!   list) are done too; the gather then reads the results the pair loop
+//!   has just written while they are still in cache, instead of streaming
+//!   every result through memory twice. The sums are the parallel ones bit
+//!   for bit: the same values added in the same order, only earlier
+//!   (`tests/dem_gather.rs` compares one and two threads).
+
+use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX_OVERLAP_RATIO};
+use crate::dem::boundary::wall::wall_bit;
+use crate::dem::contact::body::refresh_bodies;
+use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
+use crate::dem::pair_loop::{safe_overlap, PairFailure, PairSlots, PAIR_CHUNK};
+use crate::error::{FexdemError, Result};
+use nalgebra::Vector3;
+use rayon::prelude::*;
+
+impl DemSystem {
+    /// Bodies, slot arrays and the overlap guard's threshold for the pair
+    /// loop of this evaluation.
+    fn prepare_pairs(&mut self) {
+        refresh_bodies(&self.particles, &mut self.bodies);
+        let pairs = self.contacts.history.len();
+        if self.contacts.warm_normal.len() != pairs {
+            self.contacts.warm_normal = vec![Vector3::zeros(); pairs];
+        }
+        if self.contacts.energy.len() != pairs {
+            self.contacts.energy = vec![ContactEnergy::default(); pairs];
+        }
+        self.contacts.ensure_touching_flags();
+        self.gather_scratch.safe_overlap = safe_overlap(&self.particles.semi_axes);
+        let summaries = &mut self.gather_scratch.pairs;
+        summaries.clear();
+        summaries.resize(pairs.div_ceil(PAIR_CHUNK), GatherSummary::default());
+    }
+
+    /// The parallel pair loop: each pair writes only its own slots. A
+    /// narrow-phase failure stops the run naming the pair (the first failing
+    /// pair in list order, whatever the thread count).
+    pub(super) fn pair_forces(&mut self) -> Result<()> {
+        self.prepare_pairs();
+        let mut contacts = std::mem::take(&mut self.contacts);
+        let mut summaries = std::mem::take(&mut self.gather_scratch.pairs);
+        let pair_loop = self.pair_loop(self.gather_scratch.safe_overlap);
+        let failure = contacts
+            .history
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(contacts.warm_normal.par_chunks_mut(PAIR_CHUNK))
+            .zip(contacts.result.par_chunks_mut(PAIR_CHUNK))
+            .zip(contacts.energy.par_chunks_mut(PAIR_CHUNK))
+            .zip(contacts.touching.par_chunks_mut(PAIR_CHUNK))
+            .zip(summaries.par_iter_mut())
+            .enumerate()
+            .filter_map(
+                |(c, (((((history, warm), result), energy), touching), summary))| {
+                    let slots = PairSlots {
+                        history,
+                        warm,
+                        result,
+                        energy,
+                        touching,
+                    };
+                    pair_loop.chunk(c * PAIR_CHUNK, slots, summary)
+                },
+            )
+            .min_by_key(|failure| failure.0);
+        self.contacts = contacts;
+        self.gather_scratch.pairs = summaries;
+        self.pair_failure(failure)
+    }
+
+    /// The error of a narrow-phase failure, if there was one.
+    fn pair_failure(&self, failure: Option<PairFailure>) -> Result<()> {
+        match failure {
+            None => Ok(()),
+            Some((_, i, j, reason)) => Err(FexdemError::Simulation(format!(
+                "step {}: the contact of particles {i} and {j} could not be resolved: {reason}",
+                self.step
+            ))),
+        }
+    }
+
+    /// Gather the pair, wall and load results onto the particles, and
+    /// check overlaps and the stable time step (pair contacts were noted by
+    /// the pair loop, wall contacts are noted here); in parallel over
+    /// chunks of particles (module doc).
+    pub(super) fn accumulate(&mut self) -> Result<()> {
+        self.prepare_gather();
+        let mut force = std::mem::take(&mut self.particles.force);
+        let mut torque = std::mem::take(&mut self.particles.torque);
+        let mut scratch = std::mem::take(&mut self.gather_scratch);
+        let walls = self.walls.len().max(1);
+        let results = &self.contacts.result;
+        let safe_overlap = scratch.safe_overlap;
+        force
+            .par_chunks_mut(GATHER_CHUNK)
+            .zip(torque.par_chunks_mut(GATHER_CHUNK))
+            .zip(scratch.chunks.par_iter_mut())
+            .zip(scratch.walls.par_chunks_mut(walls))
+            .enumerate()
+            .for_each(|(c, (((force, torque), summary), wall_sums))| {
+                let particles = c * GATHER_CHUNK..c * GATHER_CHUNK + force.len();
+                let sums = (summary, wall_sums);
+                self.gather_part(particles, results, safe_overlap, (force, torque), sums);
+            });
+        self.particles.force = force;
+        self.particles.torque = torque;
+        self.gather_scratch = scratch;
+        self.finish_gather()
+    }
+
+    /// The whole force evaluation after the neighbour list on one thread,
+    /// the gather of each particle right after its last pair (module doc).
+    pub(super) fn forces_in_one_pass(&mut self) -> Result<()> {
+        self.prepare_pairs();
+        self.wall_forces();
+        self.prepare_gather();
+        let mut contacts = std::mem::take(&mut self.contacts);
+        let mut force = std::mem::take(&mut self.particles.force);
+        let mut torque = std::mem::take(&mut self.particles.torque);
+        let mut scratch = std::mem::take(&mut self.gather_scratch);
+        let failure =
+            self.pairs_then_particles(&mut contacts, (&mut force, &mut torque), &mut scratch);
+        self.contacts = contacts;
+        self.particles.force = force;
+        self.particles.torque = torque;
+        self.gather_scratch = scratch;
+        self.pair_failure(failure)?;
+        self.finish_gather()
+    }
+
+    /// The pair loop chunk by chunk, each followed by the gather of the
+    /// particles it completed; the first narrow-phase failure in list order
+    /// stops it.
+    fn pairs_then_particles(
+        &self,
+        contacts: &mut PairContacts,
+        (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
+        scratch: &mut GatherScratch,
+    ) -> Option<PairFailure> {
+        let pair_loop = self.pair_loop(scratch.safe_overlap);
+        let safe_overlap = scratch.safe_overlap;
+        let (pairs, n) = (contacts.history.len(), self.particles.len());
+        let walls = self.walls.len().max(1);
+        // Particles [0, next) are gathered.
+        let mut next = 0;
+        let mut gather_until = |next: &mut usize, done: usize, results: &[PairResult]| {
+            let ready = self.neighbours.particles_done(done);
+            while *next < ready {
+                let c = *next / GATHER_CHUNK;
+                let chunk = c * GATHER_CHUNK..((c + 1) * GATHER_CHUNK).min(n);
+                let part = *next..ready.min(chunk.end);
+                let slices = (&mut force[chunk.clone()], &mut torque[chunk]);
+                let sums = (
+                    &mut scratch.chunks[c],
+                    &mut scratch.walls[c * walls..(c + 1) * walls],
+                );
+                self.gather_part(part.clone(), results, safe_overlap, slices, sums);
+                *next = part.end;
+            }
+        };
+        for start in (0..pairs).step_by(PAIR_CHUNK) {
+            let end = (start + PAIR_CHUNK).min(pairs);
+            let slots = PairSlots {
+                history: &mut contacts.history[start..end],
+                warm: &mut contacts.warm_normal[start..end],
+                result: &mut contacts.result[start..end],
+                energy: &mut contacts.energy[start..end],
+                touching: &mut contacts.touching[start..end],
+            };
+            let summary = &mut scratch.pairs[start / PAIR_CHUNK];
+            if let Some(failure) = pair_loop.chunk(start, slots, summary) {
+                return Some(failure);
+            }
+            gather_until(&mut next, end, &contacts.result);
+        }
+        gather_until(&mut next, pairs, &contacts.result);
+        None
+    }
+
+    /// Gather the particles `part` of one gather chunk into that chunk's
+    /// `force` and `torque` slices (which start at the chunk's first
+    /// particle), noting its walls in the chunk's summary and wall sums.
+    #[inline(always)]
+    fn gather_part(
+        &self,
+        part: std::ops::Range<usize>,
+        results: &[PairResult],
+        safe_overlap: f64,
+        (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
+        (summary, wall_sums): (&mut GatherSummary, &mut [WallSums]),
+    ) {
+        let first = part.start / GATHER_CHUNK * GATHER_CHUNK;
+        let slices = force[part.start - first..part.end - first]
+            .iter_mut()
+            .zip(&mut torque[part.start - first..part.end - first]);
+        for (m, (f, t)) in part.zip(slices) {
+            (*f, *t) = self.gather_particle(m, results, safe_overlap, summary, wall_sums);
+        }
+    }
+
+    /// The per-particle index of the list and the gather's chunk sums.
+    fn prepare_gather(&mut self) {
+        let n = self.particles.len();
+        self.neighbours.index_by_particle(n);
+        let n_chunks = n.div_ceil(GATHER_CHUNK);
+        let scratch = &mut self.gather_scratch;
+        scratch.chunks.clear();
+        scratch.chunks.resize(n_chunks, GatherSummary::default());
+        scratch.walls.clear();
+        scratch
+            .walls
+            .resize(n_chunks * self.walls.len().max(1), WallSums::default());
+    }
+
+    /// Force and torque on particle m from its pairs (in `results`) and
+    /// walls; its wall contacts checked against the overlap guard (no
+    /// overlap below `safe_overlap` can trip it), noted in `summary` and
+    /// added to its chunk's `wall_sums`.
+    #[inline(always)]
+    fn gather_particle(
+        &self,
+        m: usize,
+        results: &[PairResult],
+        safe_overlap: f64,
+        summary: &mut GatherSummary,
+        wall_sums: &mut [WallSums],
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        let neighbours = &self.neighbours;
+        let n_walls = self.walls.len();
+        let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
+        // A pair that does not touch holds a zero result (`PairContacts`
+        // invariant): adding it changes no bit, and the loops have no
+        // data-dependent branch.
+        for &k in neighbours.pairs_as_second(m) {
+            let r = &results[k as usize];
+            sum_f -= r.force;
+            sum_t += r.torque_j;
+        }
+        for r in &results[neighbours.pairs_as_first(m)] {
+            sum_f += r.force;
+            sum_t += r.torque_i;
+        }
+        let touching = self.wall_touching.get(m).copied().unwrap_or(0);
+        // (most particles touch no wall: the whole loop is skipped)
+        let walls = if touching == 0 { 0 } else { n_walls };
+        for (w, sums) in wall_sums.iter_mut().enumerate().take(walls) {
+            if touching & wall_bit(w) == 0 {
+                continue;
+            }
+            let slot = m * n_walls + w;
+            let r = &self.wall_results[slot];
+            if r.overlap <= 0.0 {
+                continue;
+            }
+            if r.overlap > safe_overlap
+                && r.overlap > MAX_OVERLAP_RATIO * self.particles.semi_axes[m].min()
+                && summary.excessive_wall.is_none()
+            {
+                summary.excessive_wall = Some(slot);
+            }
+            summary.note_wall(r, slot);
+            sum_f += r.force;
+            sum_t += r.torque_i;
+            sums.force -= r.force;
+            sums.stiffness += r.normal_stiffness;
+            sums.contacts += 1;
+        }
+        (sum_f, sum_t)
+    }
+
+    /// After the gather: the applied loads, the wall resultants (the chunk
+    /// sums in chunk order), and the checks of what the pair loop and the
+    /// gather found.
+    fn finish_gather(&mut self) -> Result<()> {
+        let p = &mut self.particles;
+        for load in &self.loads {
+            p.force[load.particle] += load.force;
+            p.torque[load.particle] += load.torque();
+        }
+        let scratch = &self.gather_scratch;
+        let n_walls = self.walls.len();
+        for (w, wall) in self.walls.iter_mut().enumerate() {
+            wall.force = Vector3::zeros();
+            wall.stiffness = 0.0;
+            wall.contacts = 0;
+            for c in 0..scratch.chunks.len() {
+                let sums = &scratch.walls[c * n_walls + w];
+                wall.force += sums.force;
+                wall.stiffness += sums.stiffness;
+                wall.contacts += sums.contacts;
+            }
+        }
+        // The pair chunks' findings with the gather's (first index,
+        // stiffest with the lowest index of equals: the same in any order
+        // of combination).
+        let summary = scratch
+            .pairs
+            .iter()
+            .chain(&scratch.chunks)
+            .fold(GatherSummary::default(), |a, b| a.then(b));
+        self.check_gathered(&summary)
+    }
+}
