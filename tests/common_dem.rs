@@ -53,3 +53,13 @@ pub fn system(material: Material, seeds: &[ParticleSeed], walls: Vec<Wall>, dt: 
 pub fn fixed_wall(point: Vector3<f64>, normal: Vector3<f64>) -> Wall {
     Wall::new(point, normal, 0, WallMotion::Fixed)
 }
+
+/// Run `f` on a rayon pool of `threads` threads (determinism tests).
+#[allow(dead_code)]
+pub fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("a rayon pool")
+        .install(f)
+}

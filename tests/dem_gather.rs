@@ -156,11 +156,7 @@ fn gather_equals_the_serial_scatter_bit_for_bit() {
 #[test]
 fn gather_is_bit_identical_for_one_and_two_threads() {
     let forces = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let mut s = packed_box();
             for _ in 0..1500 {
                 s.step().unwrap();
@@ -185,11 +181,7 @@ fn gather_is_bit_identical_for_one_and_two_threads() {
 #[test]
 fn one_pass_forces_over_many_pair_chunks_equal_the_parallel_ones() {
     let run = |threads: usize| {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        pool.install(|| {
+        on_threads(threads, || {
             let (seeds, _) = lattice_of(12, 12, 15);
             let mut s = system(friction_material(), &seeds, Vec::new(), 2e-8);
             s.gravity = Vector3::new(0.0, 0.0, -9.81);
