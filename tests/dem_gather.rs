@@ -71,6 +71,14 @@ fn lattice_of(nx: usize, ny: usize, nz: usize) -> (Vec<ParticleSeed>, (f64, f64,
     (seeds, lengths)
 }
 
+/// The bits of every component of `vectors`, for exact comparisons.
+fn bits<'a>(vectors: impl IntoIterator<Item = &'a Vector3<f64>>) -> Vec<u64> {
+    vectors
+        .into_iter()
+        .flat_map(|x| x.map(f64::to_bits).data.0[0])
+        .collect()
+}
+
 /// Per-particle forces, per-particle torques and per-wall forces.
 type Resultants = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>);
 
@@ -115,11 +123,6 @@ fn gather_equals_the_serial_scatter_bit_for_bit() {
             continue;
         }
         let (force, torque, wall_force) = serial_scatter(&s);
-        let bits = |v: &[Vector3<f64>]| {
-            v.iter()
-                .flat_map(|x| x.map(f64::to_bits).data.0[0])
-                .collect::<Vec<_>>()
-        };
         assert_eq!(
             bits(&s.particles.force),
             bits(&force),
@@ -161,13 +164,13 @@ fn gather_is_bit_identical_for_one_and_two_threads() {
             for _ in 0..1500 {
                 s.step().unwrap();
             }
-            s.particles
-                .force
-                .iter()
-                .chain(&s.particles.torque)
-                .chain(s.walls.iter().map(|w| &w.force))
-                .flat_map(|x| x.map(f64::to_bits).data.0[0])
-                .collect::<Vec<_>>()
+            let p = &s.particles;
+            bits(
+                p.force
+                    .iter()
+                    .chain(&p.torque)
+                    .chain(s.walls.iter().map(|w| &w.force)),
+            )
         })
     };
     assert_eq!(forces(1), forces(2));
@@ -189,14 +192,8 @@ fn one_pass_forces_over_many_pair_chunks_equal_the_parallel_ones() {
             for _ in 0..300 {
                 s.step().unwrap();
             }
-            let bits = s
-                .particles
-                .position
-                .iter()
-                .chain(&s.particles.force)
-                .chain(&s.particles.torque)
-                .flat_map(|x| x.map(f64::to_bits).data.0[0])
-                .collect::<Vec<_>>();
+            let p = &s.particles;
+            let bits = bits(p.position.iter().chain(&p.force).chain(&p.torque));
             (bits, s.neighbours.len(), s.contacts.touching())
         })
     };
@@ -240,12 +237,13 @@ fn sphere_fast_path_equals_the_general_pair_loop() {
             touching_before = touching;
         }
         let n = seeds_len();
-        let bits = s.particles.position[..n]
-            .iter()
-            .chain(&s.particles.force[..n])
-            .chain(&s.particles.torque[..n])
-            .flat_map(|x| x.map(f64::to_bits).data.0[0])
-            .collect::<Vec<_>>();
+        let p = &s.particles;
+        let bits = bits(
+            p.position[..n]
+                .iter()
+                .chain(&p.force[..n])
+                .chain(&p.torque[..n]),
+        );
         (bits, s.contacts.touching(), ended, most)
     };
     let (fast, touching, ended, most) = run(alone);
@@ -282,17 +280,18 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
                 })
                 .count();
         }
-        let bits = s
-            .particles
+        let p = &s.particles;
+        let vectors = p
             .position
             .iter()
-            .chain(&s.particles.velocity)
-            .chain(&s.particles.angular_velocity)
-            .chain(&s.particles.force)
-            .chain(&s.particles.torque)
-            .chain(s.contacts.history.iter())
-            .flat_map(|x| x.map(f64::to_bits).data.0[0])
-            .collect::<Vec<_>>();
+            .chain(&p.velocity)
+            .chain(&p.angular_velocity);
+        let bits = bits(
+            vectors
+                .chain(&p.force)
+                .chain(&p.torque)
+                .chain(&s.contacts.history),
+        );
         (bits, sliding, s.contacts.touching())
     };
     let (lanes, sliding, touching) = run(false);

@@ -23,7 +23,7 @@ use super::boundary::periodic::PeriodicCell;
 use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
 use super::contact::sphere::{sphere_sphere, SphereContact};
-use super::contact::PairResult;
+use super::contact::{ContactEnergy, PairResult};
 use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
 use super::pair_lanes::{SphereLanes, BATCH};
@@ -73,7 +73,7 @@ pub struct PairSlots<'s> {
     pub history: &'s mut [Vector3<f64>],
     pub warm: &'s mut [Vector3<f64>],
     pub result: &'s mut [PairResult],
-    pub energy: &'s mut [super::contact::ContactEnergy],
+    pub energy: &'s mut [ContactEnergy],
     pub touching: &'s mut [bool],
 }
 
