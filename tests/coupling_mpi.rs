@@ -112,7 +112,9 @@ fn build_mpi_binary() -> PathBuf {
     build
         .args(["build", "--release", "--features", "mpi", "--bin", "fexdem"])
         .current_dir(manifest_dir())
-        .env("CARGO_TARGET_DIR", &target);
+        .env("CARGO_TARGET_DIR", &target)
+        // no debug info: half the link time and disk of the release profile's
+        .env("CARGO_PROFILE_RELEASE_DEBUG", "false");
     let start = Instant::now();
     run(build, "cargo build --release --features mpi");
     eprintln!(
