@@ -28,6 +28,9 @@ use std::time::{Duration, Instant};
 /// A hung MPI job (a collective that one rank never reaches) must fail the
 /// test, not block it: every run gets this long.
 const RUN_TIMEOUT: Duration = Duration::from_secs(300);
+/// The limit for the release build of the `mpi` binary: a whole release
+/// build on two cores, which took over 300 s while other builds ran.
+const BUILD_TIMEOUT: Duration = Duration::from_secs(1800);
 
 fn manifest_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -49,7 +52,8 @@ fn scratch() -> PathBuf {
     dir
 }
 
-/// Run `command` to completion within [`RUN_TIMEOUT`]; returns its stderr
+/// Run `command` to completion within its limit ([`BUILD_TIMEOUT`] for
+/// the build, [`RUN_TIMEOUT`] otherwise); returns its stderr
 /// and asserts success.
 fn run(command: Command, what: &str) -> String {
     let (status, text) = run_status(command, what);
@@ -57,7 +61,7 @@ fn run(command: Command, what: &str) -> String {
     text
 }
 
-/// Run `command` to completion within [`RUN_TIMEOUT`]: exit status and
+/// Run `command` to completion within its limit (see [`run`]): exit status and
 /// output (stdout and stderr).
 fn run_status(mut command: Command, what: &str) -> (std::process::ExitStatus, String) {
     let log = std::env::temp_dir().join(format!(
@@ -76,11 +80,17 @@ fn run_status(mut command: Command, what: &str) -> (std::process::ExitStatus, St
         if let Some(status) = child.try_wait().expect("wait") {
             break status;
         }
-        if start.elapsed() > RUN_TIMEOUT {
+        // (a build cannot hang, but it is slow on a busy machine)
+        let limit = if what.starts_with("cargo build") {
+            BUILD_TIMEOUT
+        } else {
+            RUN_TIMEOUT
+        };
+        if start.elapsed() > limit {
             let _ = child.kill();
             let _ = child.wait();
             panic!(
-                "{what}: no result after {RUN_TIMEOUT:?} (hung MPI job?); log: {}",
+                "{what}: no result after {limit:?} (hung MPI job?); log: {}",
                 std::fs::read_to_string(&log).unwrap_or_default()
             );
         }
