@@ -301,3 +301,90 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
     assert_eq!(touching, touching_scalar);
     assert!(lanes == scalar, "the lanes and the scalar law differ");
 }
+
+/// `step_without_pair_results` adds each contact straight onto its
+/// particles instead of writing its result and gathering (one thread); the
+/// additions are the gather's, in the same order, so the trajectory is that
+/// of `step` bit for bit. Two systems: the packed box (walls on every face,
+/// a moving lid, sliding contacts) and the lattice whose pairs fill three
+/// chunks of the pair loop (which also shows that the pairs as second body
+/// of a particle, gathered first, come before its pairs as first body in
+/// the list). After one ordinary step at the end both runs
+/// hold the same results again (the skipped slots are current again).
+#[test]
+fn steps_without_pair_results_follow_the_same_trajectory_bits() {
+    let packed = || {
+        let mut s = packed_box();
+        s.energy.disabled = true;
+        s
+    };
+    let spread = || {
+        let (seeds, _) = lattice_of(12, 12, 15);
+        let mut s = system(friction_material(), &seeds, Vec::new(), 2e-8);
+        s.gravity = Vector3::new(0.0, 0.0, -9.81);
+        s.energy.disabled = true;
+        s
+    };
+    let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, skip: bool| {
+        on_threads(1, || {
+            let mut s = make();
+            let mut skipped = 0;
+            for _ in 0..steps {
+                if skip {
+                    s.step_without_pair_results().unwrap();
+                } else {
+                    s.step().unwrap();
+                }
+                skipped += s.contacts.results_stale as usize;
+            }
+            s.step().unwrap();
+            let p = &s.particles;
+            let vectors = p
+                .position
+                .iter()
+                .chain(&p.velocity)
+                .chain(&p.angular_velocity)
+                .chain(&p.force)
+                .chain(&p.torque)
+                .chain(&s.contacts.history);
+            let walls: Vec<Vector3<f64>> = s.walls.iter().map(|w| w.force).collect();
+            let results = s.contacts.results();
+            let contact_forces = results.iter().map(|r| &r.force);
+            let bits = bits(vectors.chain(&walls).chain(contact_forces));
+            (bits, skipped, s.contacts.touching())
+        })
+    };
+    // (the lattice flies apart: 300 steps keep over 1,000 contacts)
+    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 2] = [
+        ("packed box", &packed, 1200, 300),
+        ("lattice", &spread, 300, 1000),
+    ];
+    for (name, make, steps, contacts) in systems {
+        let (full, skipped_full, touching) = run(make, steps, false);
+        let (lean, skipped, touching_lean) = run(make, steps, true);
+        assert_eq!(skipped_full, 0, "{name}");
+        // all but the stability-check steps (one in 16) and the first
+        assert!(
+            skipped >= steps * 15 / 16 - 1,
+            "{name}: {skipped} steps skipped the results"
+        );
+        assert!(touching > contacts, "{name}: {touching} touching pairs");
+        assert_eq!(touching, touching_lean, "{name}");
+        assert!(full == lean, "{name}: the trajectories differ");
+    }
+}
+
+/// Reading the pair results after a step that skipped them is a
+/// programming error, and says so.
+#[test]
+#[should_panic(expected = "pair results read after a step without pair results")]
+fn pair_results_after_a_step_without_them_are_refused() {
+    on_threads(1, || {
+        let mut s = packed_box();
+        s.energy.disabled = true;
+        for _ in 0..3 {
+            s.step_without_pair_results().unwrap();
+        }
+        let _ = s.contacts.results();
+    });
+}

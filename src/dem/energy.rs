@@ -315,7 +315,7 @@ fn contact_sums(
     audit: &EnergyAudit,
     partial: &mut Vec<ContactSums>,
 ) -> ContactSums {
-    let results = &system.contacts.result;
+    let results = &system.contacts.results();
     let n_chunks = results.len().div_ceil(CONTACT_CHUNK);
     let chunk_sums = |c: usize| {
         let end = ((c + 1) * CONTACT_CHUNK).min(results.len());
@@ -360,7 +360,7 @@ fn pair_sums(system: &DemSystem, k: usize) -> ContactSums {
     if !system.contacts.touching.get(k).copied().unwrap_or(false) {
         return ContactSums::default();
     }
-    let r = &system.contacts.result[k];
+    let r = &system.contacts.results()[k];
     let (i, j) = (
         system.neighbours.pair_i[k] as usize,
         system.neighbours.pair_j[k] as usize,

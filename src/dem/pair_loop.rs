@@ -45,6 +45,14 @@ struct Staged {
     motion: PairMotion,
 }
 
+/// Where pass 2 of a sphere chunk puts each touching pair's result.
+enum ResultSink<'f> {
+    /// Into the pair's result slot.
+    Slots,
+    /// Onto the forces and torques of its two particles (all particles).
+    Particles(&'f mut [Vector3<f64>], &'f mut [Vector3<f64>]),
+}
+
 /// A narrow-phase failure: list index, particles i and j, the reason.
 pub type PairFailure = (usize, usize, usize, ContactFailure);
 
@@ -78,7 +86,8 @@ pub struct PairSlots<'s> {
 }
 
 impl PairLoop<'_> {
-    /// The chunk of pairs starting at list index `base`.
+    /// The chunk of pairs starting at list index `base`, every touching
+    /// pair's result written to its slot.
     pub fn chunk(
         &self,
         base: usize,
@@ -86,15 +95,43 @@ impl PairLoop<'_> {
         summary: &mut GatherSummary,
     ) -> Option<PairFailure> {
         if self.poses.is_empty() {
-            self.sphere_chunk(base, slots, summary);
+            self.sphere_chunk(base, slots, summary, ResultSink::Slots);
             None
         } else {
             self.mixed_chunk(base, slots, summary)
         }
     }
 
+    /// The chunk of sphere pairs starting at list index `base`, each
+    /// touching pair's force and torques added straight onto its two
+    /// particles in `force`, `torque` (all particles), its result slot left
+    /// as it was; pairs whose contact ended are cleared as in [`chunk`].
+    /// Run over the chunks in list order from zeroed sums, this adds to
+    /// each particle the same values in the same order as the gather (its
+    /// pairs as second body, which come earlier in the list, then those as
+    /// first body; a pair that does not touch adds zero, which changes no
+    /// bit of a sum that starts at +0), so the sums are the gather's bits.
+    ///
+    /// [`chunk`]: Self::chunk
+    pub fn scatter_chunk(
+        &self,
+        base: usize,
+        slots: PairSlots<'_>,
+        (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
+        summary: &mut GatherSummary,
+    ) {
+        debug_assert!(self.poses.is_empty() && !self.record_energy);
+        self.sphere_chunk(base, slots, summary, ResultSink::Particles(force, torque));
+    }
+
     /// Two passes over a chunk of sphere pairs (module doc).
-    fn sphere_chunk(&self, base: usize, mut slots: PairSlots<'_>, summary: &mut GatherSummary) {
+    fn sphere_chunk(
+        &self,
+        base: usize,
+        mut slots: PairSlots<'_>,
+        summary: &mut GatherSummary,
+        sink: ResultSink<'_>,
+    ) {
         let len = slots.history.len();
         let (pair_i, pair_j) = (
             &self.pair_i[base..base + len],
@@ -122,21 +159,39 @@ impl PairLoop<'_> {
             let k = k as usize;
             slots.clear(k);
         }
-        if self.record_energy {
-            self.staged_contacts(base, &touching_slots[..touching], &mut slots, summary);
-        } else {
-            self.contacts_in_lanes(base, &touching_slots[..touching], &mut slots, summary);
+        let touching = &touching_slots[..touching];
+        match sink {
+            ResultSink::Slots if self.record_energy => {
+                self.staged_contacts(base, touching, &mut slots, summary)
+            }
+            ResultSink::Slots => {
+                self.contacts_in_lanes(base, touching, &mut slots, summary, |_, k, r, result| {
+                    result[k] = *r;
+                })
+            }
+            ResultSink::Particles(force, torque) => {
+                let (pair_i, pair_j) = (self.pair_i, self.pair_j);
+                self.contacts_in_lanes(base, touching, &mut slots, summary, |at, _, r, _| {
+                    let (i, j) = (pair_i[at] as usize, pair_j[at] as usize);
+                    force[i] += r.force;
+                    torque[i] += r.torque_i;
+                    force[j] -= r.force;
+                    torque[j] += r.torque_j;
+                })
+            }
         }
     }
 
     /// Pass 2 in SIMD lanes ([`SphereLanes`]): the touching pairs in
-    /// `touching` (slots of the chunk at `base`), a batch at a time.
+    /// `touching` (slots of the chunk at `base`), a batch at a time, each
+    /// result handed to `deliver(list index, slot, result, result slots)`.
     fn contacts_in_lanes(
         &self,
         base: usize,
         touching: &[u16],
         slots: &mut PairSlots<'_>,
         summary: &mut GatherSummary,
+        mut deliver: impl FnMut(usize, usize, &PairResult, &mut [PairResult]),
     ) {
         let mut lanes = SphereLanes::default();
         for batch in touching.chunks(BATCH) {
@@ -151,8 +206,9 @@ impl PairLoop<'_> {
             for (lane, &k) in batch.iter().enumerate() {
                 let k = k as usize;
                 slots.history[k] = lanes.spring(lane);
-                slots.result[k] = lanes.result(lane);
-                self.noted(base, k, slots, summary);
+                let r = lanes.result(lane);
+                deliver(base + k, k, &r, slots.result);
+                self.noted(base, k, &r, slots.touching, summary);
             }
         }
     }
@@ -196,7 +252,7 @@ impl PairLoop<'_> {
                     &mut slots.result[k],
                     self.dt,
                 );
-                self.noted(base, k, slots, summary);
+                self.noted(base, k, &slots.result[k], slots.touching, summary);
                 slots.energy[k] = f.energy();
             }
         }
@@ -295,17 +351,23 @@ impl PairLoop<'_> {
             &mut slots.result[k],
             self.dt,
         );
-        self.noted(base, k, slots, summary);
+        self.noted(base, k, &slots.result[k], slots.touching, summary);
         if self.record_energy {
             slots.energy[k] = f.energy();
         }
     }
 
-    /// After the law on slot `k` of the chunk at `base`: note the result
-    /// in `summary`, set the touching flag.
+    /// After the law on slot `k` of the chunk at `base`: note its result
+    /// `r` in `summary`, set the touching flag.
     #[inline(always)]
-    fn noted(&self, base: usize, k: usize, slots: &mut PairSlots<'_>, summary: &mut GatherSummary) {
-        let r = &slots.result[k];
+    fn noted(
+        &self,
+        base: usize,
+        k: usize,
+        r: &PairResult,
+        touching: &mut [bool],
+        summary: &mut GatherSummary,
+    ) {
         if r.overlap > self.safe_overlap && summary.excessive_pair.is_none() {
             let (i, j) = (
                 self.pair_i[base + k] as usize,
@@ -313,11 +375,11 @@ impl PairLoop<'_> {
             );
             let smaller = self.semi_axes[i].min().min(self.semi_axes[j].min());
             if r.overlap > MAX_OVERLAP_RATIO * smaller {
-                summary.excessive_pair = Some(base + k);
+                summary.excessive_pair = Some((base + k, r.overlap));
             }
         }
         summary.note_pair(r, base + k);
-        slots.touching[k] = true;
+        touching[k] = true;
     }
 }
 

@@ -64,7 +64,7 @@ impl DemSystem {
             })
             .collect();
         let mut internal = Vec::new();
-        for (k, r) in self.contacts.result.iter().enumerate() {
+        for (k, r) in self.contacts.results().iter().enumerate() {
             if r.overlap <= 0.0 {
                 continue;
             }

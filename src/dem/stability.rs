@@ -144,7 +144,7 @@ fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> St
         let (i, j) = (neighbours.pair_i[k] as usize, neighbours.pair_j[k] as usize);
         &system.pair_laws[p.material[i] * n_materials + p.material[j]]
     };
-    let results = &system.contacts.result;
+    let results = &system.contacts.results();
     let touching = &system.contacts.touching;
     let is_touching = |k: usize| touching.get(k).copied().unwrap_or(results[k].overlap > 0.0);
     for &k in neighbours.pairs_as_second(m) {

@@ -193,6 +193,40 @@ impl DemSystem {
         self.check_state()
     }
 
+    /// [`step`](Self::step) for a caller that reads no pair result after
+    /// it (`contacts.results()`: contact forces, points, normals, the
+    /// stress). Where the evaluation allows it — one thread, spheres only,
+    /// no energy audit, not a stability-check step, not the first
+    /// evaluation, no periodic cell being deformed (whose work bound reads
+    /// the results) — the pair loop adds each contact straight onto its
+    /// particles and the touching pairs' result slots are not written,
+    /// which saves the 160-byte record of every touching pair per step
+    /// (BENCHMARKS.md). The trajectory is bit for bit that of `step`
+    /// (`tests/dem_gather.rs`); the results are current again after the
+    /// next `step`.
+    pub fn step_without_pair_results(&mut self) -> Result<()> {
+        self.gather_scratch.skip_pair_results = true;
+        let outcome = self.step();
+        self.gather_scratch.skip_pair_results = false;
+        outcome
+    }
+
+    /// Whether this evaluation may skip the pair results
+    /// ([`step_without_pair_results`](Self::step_without_pair_results)).
+    fn scatter_pairs(&self) -> bool {
+        let cell_at_rest = self
+            .periodic
+            .as_ref()
+            .is_none_or(|c| c.velocity_gradient == nalgebra::Matrix3::zeros());
+        self.gather_scratch.skip_pair_results
+            && rayon::current_num_threads() == 1
+            && self.poses.is_empty()
+            && self.energy.disabled
+            && cell_at_rest
+            && !self.step.is_multiple_of(super::stability::CHECK_EVERY)
+            && (self.step != 0 || self.drift_pending)
+    }
+
     /// Forces at the current positions without moving anything (a stress
     /// probe of a fixed configuration, `steps = 0`): accelerations from the
     /// force balance, velocities unchanged.
@@ -309,9 +343,9 @@ impl DemSystem {
         }
         let l = &cell.velocity_gradient;
         let power: f64 = (0..self.contacts.result.len())
-            .filter(|&k| self.contacts.result[k].overlap > 0.0)
+            .filter(|&k| self.contacts.results()[k].overlap > 0.0)
             .map(|k| {
-                self.contacts.result[k]
+                self.contacts.results()[k]
                     .force
                     .dot(&(l * self.branch_vector(k)))
                     .abs()
@@ -373,7 +407,9 @@ impl DemSystem {
         if !self.poses.is_empty() {
             self.refresh_poses();
         }
-        if rayon::current_num_threads() == 1 {
+        if self.scatter_pairs() {
+            self.forces_scattered()?;
+        } else if rayon::current_num_threads() == 1 {
             self.forces_in_one_pass()?;
         } else {
             self.pair_forces()?;
@@ -545,13 +581,12 @@ impl DemSystem {
             )
         };
         let n_walls = self.walls.len();
-        if let Some(k) = summary.excessive_pair {
+        if let Some((k, overlap)) = summary.excessive_pair {
             let (i, j) = pair(k);
-            let r = &self.contacts.result[k];
             let smaller = p.semi_axes[i].min().min(p.semi_axes[j].min());
             return Err(FexdemError::Simulation(format!(
-                "step {}: overlap {:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
-                self.step, r.overlap, MAX_OVERLAP_RATIO * 100.0, smaller
+                "step {}: overlap {overlap:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
+                self.step, MAX_OVERLAP_RATIO * 100.0, smaller
             )));
         }
         if let Some(slot) = summary.excessive_wall {
@@ -564,34 +599,29 @@ impl DemSystem {
         }
         // Pairs first: a wall contact is the stiffest only when strictly stiffer.
         let stiffest = match (summary.stiffest_pair.found(), summary.stiffest_wall.found()) {
-            (Some(a), Some(b)) if b.0 > a.0 => Some((b, false)),
+            (Some(a), Some(b)) if b.ratio > a.ratio => Some((b, false)),
             (Some(a), _) => Some((a, true)),
             (None, Some(b)) => Some((b, false)),
             (None, None) => None,
         };
-        let Some(((ratio, index), is_pair)) = stiffest else {
+        let Some((contact, is_pair)) = stiffest else {
             return Ok(());
         };
-        let critical = 2.0 / ratio.sqrt();
+        let critical = 2.0 / contact.ratio.sqrt();
         if self.force_dt || self.dt <= CRITICAL_STEP_FRACTION * critical {
             return Ok(());
         }
-        let (who, r) = if is_pair {
+        let index = contact.index;
+        let who = if is_pair {
             let (i, j) = pair(index);
-            (
-                format!("particles {i} and {j}"),
-                &self.contacts.result[index],
-            )
+            format!("particles {i} and {j}")
         } else {
             let (i, w) = (index / n_walls, index % n_walls);
-            (
-                format!("particle {i} and wall {w}"),
-                &self.wall_results[index],
-            )
+            format!("particle {i} and wall {w}")
         };
         Err(FexdemError::Simulation(format!(
             "step {}: the contact between {who} (overlap {:.3e} m, Hertz stiffness k_n = {:.3e} N/m) has the critical central-difference step 2 sqrt(m*/k_n) = {critical:.3e} s; dt = {:.3e} s exceeds {CRITICAL_STEP_FRACTION} x that. Reduce [run] dt or set force_dt = true",
-            self.step, r.overlap, r.normal_stiffness, self.dt
+            self.step, contact.overlap, contact.normal_stiffness, self.dt
         )))
     }
 
@@ -753,7 +783,7 @@ impl DemSystem {
     /// Number of contacts of each particle (particle and wall contacts).
     pub fn contact_counts(&self) -> Vec<u32> {
         let mut count = vec![0u32; self.particles.len()];
-        for (k, r) in self.contacts.result.iter().enumerate() {
+        for (k, r) in self.contacts.results().iter().enumerate() {
             if r.overlap > 0.0 {
                 count[self.neighbours.pair_i[k] as usize] += 1;
                 count[self.neighbours.pair_j[k] as usize] += 1;
@@ -781,19 +811,24 @@ const WALL_CHUNK: usize = 1024;
 /// stiffest contacts by k_n / m* with their index (the first of equals).
 #[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct GatherSummary {
-    pub(crate) excessive_pair: Option<usize>,
+    /// The first pair beyond the guard: list index and overlap (m).
+    pub(crate) excessive_pair: Option<(usize, f64)>,
     excessive_wall: Option<usize>,
     stiffest_pair: Stiffest,
     stiffest_wall: Stiffest,
 }
 
-/// The stiffest contact seen so far: its k_n / m* (1/s²) and index;
-/// `(0, usize::MAX)` while none is seen, so a zero result (a pair that does
-/// not touch) never beats it and the gather needs no branch on touching.
+/// The stiffest contact seen so far: its k_n / m* (1/s²), index, overlap
+/// (m) and k_n (N/m), the last two for the error message (a step without
+/// pair results keeps no record of the pair); `(0, usize::MAX)` while none
+/// is seen, so a zero result (a pair that does not touch) never beats it
+/// and the gather needs no branch on touching.
 #[derive(Clone, Copy, Debug)]
 struct Stiffest {
     ratio: f64,
     index: usize,
+    overlap: f64,
+    normal_stiffness: f64,
 }
 
 impl Default for Stiffest {
@@ -801,6 +836,8 @@ impl Default for Stiffest {
         Stiffest {
             ratio: 0.0,
             index: usize::MAX,
+            overlap: 0.0,
+            normal_stiffness: 0.0,
         }
     }
 }
@@ -814,6 +851,8 @@ impl Stiffest {
             *self = Stiffest {
                 ratio: r.normal_stiffness / r.mass_effective,
                 index,
+                overlap: r.overlap,
+                normal_stiffness: r.normal_stiffness,
             };
         }
     }
@@ -827,9 +866,9 @@ impl Stiffest {
         }
     }
 
-    /// `(k_n / m*, index)`, or `None` when no contact was seen.
-    fn found(self) -> Option<(f64, usize)> {
-        (self.index != usize::MAX).then_some((self.ratio, self.index))
+    /// The contact, or `None` when none was seen.
+    fn found(self) -> Option<Stiffest> {
+        (self.index != usize::MAX).then_some(self)
     }
 }
 
@@ -848,8 +887,12 @@ impl GatherSummary {
             (Some(x), Some(y)) => Some(x.min(y)),
             (x, y) => x.or(y),
         };
+        let first_pair = match (self.excessive_pair, later.excessive_pair) {
+            (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
+            (x, y) => x.or(y),
+        };
         GatherSummary {
-            excessive_pair: first(self.excessive_pair, later.excessive_pair),
+            excessive_pair: first_pair,
             excessive_wall: first(self.excessive_wall, later.excessive_wall),
             stiffest_pair: self.stiffest_pair.stiffer(later.stiffest_pair),
             stiffest_wall: self.stiffest_wall.stiffer(later.stiffest_wall),
@@ -876,6 +919,9 @@ pub struct GatherScratch {
     /// This evaluation's `pair_loop::safe_overlap` (m), taken once.
     safe_overlap: f64,
     walls: Vec<WallSums>,
+    /// The step under way was asked for without pair results
+    /// ([`DemSystem::step_without_pair_results`]).
+    skip_pair_results: bool,
 }
 
 /// The `wall_touching` masks of the slots in `results` (after a restart).

@@ -99,7 +99,7 @@ pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()>
         fields.extend(numbers.map(Field::F64));
         Ok(csv.write_fields(&fields)?)
     };
-    for (k, r) in system.contacts.result.iter().enumerate() {
+    for (k, r) in system.contacts.results().iter().enumerate() {
         if r.overlap > 0.0 {
             let (a, b) = (
                 system.neighbours.pair_i[k] as usize,

@@ -87,7 +87,7 @@ pub fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
 fn write_contacts(path: &Path, system: &DemSystem) -> Result<()> {
     let p = &system.particles;
     let (mut a, mut b, mut normal, mut force) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for (k, r) in system.contacts.result.iter().enumerate() {
+    for (k, r) in system.contacts.results().iter().enumerate() {
         if r.overlap > 0.0 {
             let start = p.position[system.neighbours.pair_i[k] as usize];
             a.push(start);

@@ -29,7 +29,7 @@ pub fn for_each_contact(
     system: &DemSystem,
     mut visit: impl FnMut(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>, ContactSlot),
 ) {
-    for (k, r) in system.contacts.result.iter().enumerate() {
+    for (k, r) in system.contacts.results().iter().enumerate() {
         if r.overlap > 0.0 {
             visit(
                 &r.force,
@@ -72,7 +72,7 @@ impl ContactSlot {
     /// k_n (N/m) of the contact.
     pub fn normal_stiffness(&self, system: &DemSystem) -> f64 {
         match *self {
-            ContactSlot::Pair(k) => system.contacts.result[k].normal_stiffness,
+            ContactSlot::Pair(k) => system.contacts.results()[k].normal_stiffness,
             ContactSlot::Wall(s) => system.wall_results[s].normal_stiffness,
             ContactSlot::Load => 0.0,
         }

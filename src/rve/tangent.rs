@@ -51,7 +51,7 @@ fn tangential_stiffness(system: &DemSystem, slot: ContactSlot) -> f64 {
                 system.neighbours.pair_j[k] as usize,
             );
             (
-                &system.contacts.result[k],
+                &system.contacts.results()[k],
                 &system.pair_laws[p.material[a] * nm + p.material[b]],
             )
         }

@@ -82,6 +82,13 @@ pub struct PairContacts {
     /// loops skip pairs that do not touch without reading their results.
     #[serde(skip)]
     pub touching: Vec<bool>,
+    /// The last evaluation skipped the result slots of touching pairs (a
+    /// step without pair results, `DemSystem::step_without_pair_results`):
+    /// `result` is current again after the next full step. `touching` and
+    /// `history` are current either way, and a pair that does not touch
+    /// holds a zero result either way.
+    #[serde(skip)]
+    pub results_stale: bool,
 }
 
 impl PairContacts {
@@ -96,6 +103,8 @@ impl PairContacts {
         let mut result = vec![PairResult::default(); new.len()];
         let has_warm = self.warm_normal.len() == self.history.len();
         let has_result = self.result.len() == self.history.len();
+        let mut new_touching = vec![false; new.len()];
+        let has_flags = self.touching.len() == self.history.len();
         let mut k_old = 0;
         for (k, (&i, &j)) in new.pair_i.iter().zip(&new.pair_j).enumerate() {
             while k_old < old_i.len() && (old_i[k_old], old_j[k_old]) < (i, j) {
@@ -109,11 +118,18 @@ impl PairContacts {
                 if has_result {
                     result[k] = self.result[k_old];
                 }
+                new_touching[k] = if has_flags {
+                    self.touching[k_old]
+                } else {
+                    result[k].overlap > 0.0
+                };
             }
         }
         self.history = history;
         self.warm_normal = warm_normal;
-        self.touching = result.iter().map(|r| r.overlap > 0.0).collect();
+        // (the carried flags, not the results: after a step without pair
+        // results a touching pair's result may still read zero)
+        self.touching = new_touching;
         self.result = result;
         self.energy.clear();
         self.energy.resize(new.len(), ContactEnergy::default());
@@ -138,6 +154,35 @@ impl PairContacts {
 
     /// Number of pairs currently touching.
     pub fn touching(&self) -> usize {
-        self.result.iter().filter(|r| r.overlap > 0.0).count()
+        if self.touching.len() == self.result.len() {
+            self.touching.iter().filter(|&&t| t).count()
+        } else {
+            self.result.iter().filter(|r| r.overlap > 0.0).count()
+        }
+    }
+
+    /// This step's results, which every reader after a step takes from
+    /// here. Panics after a step without pair results (a programming
+    /// error: that step was asked for by a caller that reads no results).
+    pub fn results(&self) -> &[PairResult] {
+        assert!(
+            !self.results_stale,
+            "pair results read after a step without pair results (DemSystem::step_without_pair_results)"
+        );
+        &self.result
+    }
+
+    /// The slots of pairs `range` for the pair loop.
+    pub(crate) fn slots(
+        &mut self,
+        range: std::ops::Range<usize>,
+    ) -> crate::dem::pair_loop::PairSlots<'_> {
+        crate::dem::pair_loop::PairSlots {
+            history: &mut self.history[range.clone()],
+            warm: &mut self.warm_normal[range.clone()],
+            result: &mut self.result[range.clone()],
+            energy: &mut self.energy[range.clone()],
+            touching: &mut self.touching[range],
+        }
     }
 }

@@ -36,6 +36,7 @@ impl DemSystem {
     /// loop of this evaluation.
     fn prepare_pairs(&mut self) {
         refresh_bodies(&self.particles, &mut self.bodies);
+        self.contacts.results_stale = false;
         let pairs = self.contacts.history.len();
         if self.contacts.warm_normal.len() != pairs {
             self.contacts.warm_normal = vec![Vector3::zeros(); pairs];
@@ -145,6 +146,67 @@ impl DemSystem {
         self.finish_gather()
     }
 
+    /// The force evaluation of a step without pair results (one thread,
+    /// spheres only, module doc): the walls, then the pair loop in list
+    /// order adding each touching pair onto its particles
+    /// ([`PairLoop::scatter_chunk`]), then each particle's walls. The same
+    /// additions in the same order as the gather, so the same bits; the
+    /// touching pairs' result slots keep older values
+    /// (`PairContacts::results_stale`).
+    ///
+    /// [`PairLoop::scatter_chunk`]: crate::dem::pair_loop::PairLoop::scatter_chunk
+    pub(super) fn forces_scattered(&mut self) -> Result<()> {
+        self.prepare_pairs();
+        self.wall_forces();
+        self.prepare_gather();
+        let mut contacts = std::mem::take(&mut self.contacts);
+        let mut force = std::mem::take(&mut self.particles.force);
+        let mut torque = std::mem::take(&mut self.particles.torque);
+        let mut scratch = std::mem::take(&mut self.gather_scratch);
+        force.fill(Vector3::zeros());
+        torque.fill(Vector3::zeros());
+        let pair_loop = self.pair_loop(scratch.safe_overlap);
+        let pairs = contacts.history.len();
+        for (c, start) in (0..pairs).step_by(PAIR_CHUNK).enumerate() {
+            let end = (start + PAIR_CHUNK).min(pairs);
+            let slots = contacts.slots(start..end);
+            let sums = (&mut force[..], &mut torque[..]);
+            pair_loop.scatter_chunk(start, slots, sums, &mut scratch.pairs[c]);
+        }
+        if !self.walls.is_empty() {
+            self.walls_onto_particles((&mut force, &mut torque), &mut scratch);
+        }
+        contacts.results_stale = true;
+        self.contacts = contacts;
+        self.particles.force = force;
+        self.particles.torque = torque;
+        self.gather_scratch = scratch;
+        self.finish_gather()
+    }
+
+    /// After the scattered pair loop: each particle's wall contacts added
+    /// to its sums, by gather chunk (the chunks' wall sums and summaries of
+    /// the gather).
+    fn walls_onto_particles(
+        &self,
+        (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
+        scratch: &mut GatherScratch,
+    ) {
+        let walls = self.walls.len();
+        let safe_overlap = scratch.safe_overlap;
+        let chunks = force
+            .chunks_mut(GATHER_CHUNK)
+            .zip(torque.chunks_mut(GATHER_CHUNK));
+        for (c, (force, torque)) in chunks.enumerate() {
+            let summary = &mut scratch.chunks[c];
+            let wall_sums = &mut scratch.walls[c * walls..(c + 1) * walls];
+            for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+                let m = c * GATHER_CHUNK + k;
+                self.add_walls(m, (f, t), safe_overlap, summary, wall_sums);
+            }
+        }
+    }
+
     /// The pair loop chunk by chunk, each followed by the gather of the
     /// particles it completed; the first narrow-phase failure in list order
     /// stops it.
@@ -177,13 +239,7 @@ impl DemSystem {
         };
         for start in (0..pairs).step_by(PAIR_CHUNK) {
             let end = (start + PAIR_CHUNK).min(pairs);
-            let slots = PairSlots {
-                history: &mut contacts.history[start..end],
-                warm: &mut contacts.warm_normal[start..end],
-                result: &mut contacts.result[start..end],
-                energy: &mut contacts.energy[start..end],
-                touching: &mut contacts.touching[start..end],
-            };
+            let slots = contacts.slots(start..end);
             let summary = &mut scratch.pairs[start / PAIR_CHUNK];
             if let Some(failure) = pair_loop.chunk(start, slots, summary) {
                 return Some(failure);
@@ -243,7 +299,6 @@ impl DemSystem {
         wall_sums: &mut [WallSums],
     ) -> (Vector3<f64>, Vector3<f64>) {
         let neighbours = &self.neighbours;
-        let n_walls = self.walls.len();
         let (mut sum_f, mut sum_t) = (Vector3::zeros(), Vector3::zeros());
         // A pair that does not touch holds a zero result (`PairContacts`
         // invariant): adding it changes no bit, and the loops have no
@@ -257,6 +312,30 @@ impl DemSystem {
             sum_f += r.force;
             sum_t += r.torque_i;
         }
+        self.add_walls(
+            m,
+            (&mut sum_f, &mut sum_t),
+            safe_overlap,
+            summary,
+            wall_sums,
+        );
+        (sum_f, sum_t)
+    }
+
+    /// Add the wall contacts of particle m to its sums `sum_f`, `sum_t`
+    /// (after its pairs), checked against the overlap guard (no overlap
+    /// below `safe_overlap` can trip it), noted in `summary` and added to
+    /// its gather chunk's `wall_sums`.
+    #[inline(always)]
+    fn add_walls(
+        &self,
+        m: usize,
+        (sum_f, sum_t): (&mut Vector3<f64>, &mut Vector3<f64>),
+        safe_overlap: f64,
+        summary: &mut GatherSummary,
+        wall_sums: &mut [WallSums],
+    ) {
+        let n_walls = self.walls.len();
         let touching = self.wall_touching.get(m).copied().unwrap_or(0);
         // (most particles touch no wall: the whole loop is skipped)
         let walls = if touching == 0 { 0 } else { n_walls };
@@ -276,13 +355,12 @@ impl DemSystem {
                 summary.excessive_wall = Some(slot);
             }
             summary.note_wall(r, slot);
-            sum_f += r.force;
-            sum_t += r.torque_i;
+            *sum_f += r.force;
+            *sum_t += r.torque_i;
             sums.force -= r.force;
             sums.stiffness += r.normal_stiffness;
             sums.contacts += 1;
         }
-        (sum_f, sum_t)
     }
 
     /// After the gather: the applied loads, the wall resultants (the chunk
