@@ -303,9 +303,10 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
 }
 
 /// `step_without_pair_results` adds each contact straight onto its
-/// particles instead of writing its result and gathering (one thread); the
-/// additions are the gather's, in the same order, so the trajectory is that
-/// of `step` bit for bit. Two systems: the packed box (walls on every face,
+/// particles instead of writing its result and gathering; the additions
+/// are the gather's, in the same order, so the trajectory is that of `step`
+/// bit for bit, on one thread and on two or three (one block of particles
+/// per thread, with the pairs between blocks evaluated first). Two systems: the packed box (walls on every face,
 /// a moving lid, sliding contacts) and the lattice whose pairs fill three
 /// chunks of the pair loop (which also shows that the pairs as second body
 /// of a particle, gathered first, come before its pairs as first body in
@@ -325,8 +326,8 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
         s.energy.disabled = true;
         s
     };
-    let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, skip: bool| {
-        on_threads(1, || {
+    let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, skip: bool, threads: usize| {
+        on_threads(threads, || {
             let mut s = make();
             let mut skipped = 0;
             for _ in 0..steps {
@@ -360,8 +361,15 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
         ("lattice", &spread, 300, 1000),
     ];
     for (name, make, steps, contacts) in systems {
-        let (full, skipped_full, touching) = run(make, steps, false);
-        let (lean, skipped, touching_lean) = run(make, steps, true);
+        let (full, skipped_full, touching) = run(make, steps, false, 1);
+        let (lean, skipped, touching_lean) = run(make, steps, true, 1);
+        for threads in [2, 3] {
+            let (lean_threads, _, _) = run(make, steps, true, threads);
+            assert!(
+                lean_threads == lean,
+                "{name}: {threads} threads differ from one"
+            );
+        }
         assert_eq!(skipped_full, 0, "{name}");
         // all but the stability-check steps (one in 16) and the first
         assert!(

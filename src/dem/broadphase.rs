@@ -280,6 +280,14 @@ impl NeighbourList {
         self.first_pair[m] as usize..self.first_pair[m + 1] as usize
     }
 
+    /// The list index of particle m's first pair as first body, or of the
+    /// next particle's when it has none; `m = n` gives the list's length
+    /// (needs [`Self::index_by_particle`]).
+    #[inline]
+    pub fn first_pair(&self, m: usize) -> usize {
+        self.first_pair[m] as usize
+    }
+
     /// How many particles have all their pairs before list index `done`
     /// (needs [`Self::index_by_particle`]): the list is sorted by the first
     /// particle and i < j in every pair, so particle m's pairs as second

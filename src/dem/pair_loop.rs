@@ -49,8 +49,23 @@ struct Staged {
 enum ResultSink<'f> {
     /// Into the pair's result slot.
     Slots,
-    /// Onto the forces and torques of its two particles (all particles).
-    Particles(&'f mut [Vector3<f64>], &'f mut [Vector3<f64>]),
+    /// Onto the forces and torques of its two particles (the slices start
+    /// at the particle given).
+    Particles(&'f mut [Vector3<f64>], &'f mut [Vector3<f64>], usize),
+}
+
+/// A touching pair whose second body lies in a later block of particles
+/// than its first (`DemSystem::forces_scattered`): its particles and what
+/// it adds to them.
+#[derive(Clone, Copy, Debug)]
+pub struct CrossContact {
+    pub i: u32,
+    pub j: u32,
+    /// Force on i (N); j gets its opposite.
+    pub force: Vector3<f64>,
+    /// Torques on i and on j (N m).
+    pub torque_i: Vector3<f64>,
+    pub torque_j: Vector3<f64>,
 }
 
 /// A narrow-phase failure: list index, particles i and j, the reason.
@@ -95,22 +110,27 @@ impl PairLoop<'_> {
         summary: &mut GatherSummary,
     ) -> Option<PairFailure> {
         if self.poses.is_empty() {
-            self.sphere_chunk(base, slots, summary, ResultSink::Slots);
+            self.sphere_chunk(base, slots, summary, ResultSink::Slots, u32::MAX);
             None
         } else {
             self.mixed_chunk(base, slots, summary)
         }
     }
 
-    /// The chunk of sphere pairs starting at list index `base`, each
-    /// touching pair's force and torques added straight onto its two
-    /// particles in `force`, `torque` (all particles), its result slot left
-    /// as it was; pairs whose contact ended are cleared as in [`chunk`].
-    /// Run over the chunks in list order from zeroed sums, this adds to
-    /// each particle the same values in the same order as the gather (its
-    /// pairs as second body, which come earlier in the list, then those as
-    /// first body; a pair that does not touch adds zero, which changes no
-    /// bit of a sum that starts at +0), so the sums are the gather's bits.
+    /// The chunk of sphere pairs starting at list index `base` of a block
+    /// of particles (`block`: its first particle and the end of its range),
+    /// for the pairs whose second body lies in the block too: each touching
+    /// pair's force and torques added straight onto its two particles in
+    /// `force`, `torque` (the block's particles, from its first), its
+    /// result slot left as it was; pairs whose contact ended are cleared as
+    /// in [`chunk`]. The pairs reaching beyond the block are left to
+    /// [`cross_pairs`](Self::cross_pairs).
+    ///
+    /// Run over the block's chunks in list order, this adds to each
+    /// particle the same values in the same order as the gather: the list
+    /// is sorted by the first body, so a particle's pairs as second body
+    /// come before those as first body. A pair that does not touch adds
+    /// zero in the gather, which changes no bit of a sum that starts at +0.
     ///
     /// [`chunk`]: Self::chunk
     pub fn scatter_chunk(
@@ -118,19 +138,72 @@ impl PairLoop<'_> {
         base: usize,
         slots: PairSlots<'_>,
         (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
+        block: std::ops::Range<usize>,
         summary: &mut GatherSummary,
     ) {
         debug_assert!(self.poses.is_empty() && !self.record_energy);
-        self.sphere_chunk(base, slots, summary, ResultSink::Particles(force, torque));
+        let sink = ResultSink::Particles(force, torque, block.start);
+        self.sphere_chunk(base, slots, summary, sink, block.end as u32);
     }
 
-    /// Two passes over a chunk of sphere pairs (module doc).
+    /// The pairs `cross` (list indices, ascending) of the block of pairs
+    /// starting at list index `base` (its slots `slots`), whose second body
+    /// lies beyond the block, one at a time with the scalar law (the bits
+    /// of the lanes, `tests/dem_gather.rs`): a touching pair's result goes
+    /// to its slot and to `out` (in list order), an ended contact is
+    /// cleared.
+    pub fn cross_pairs(
+        &self,
+        base: usize,
+        cross: &[u32],
+        slots: &mut PairSlots<'_>,
+        summary: &mut GatherSummary,
+        out: &mut Vec<CrossContact>,
+    ) {
+        for &at in cross {
+            let at = at as usize;
+            let k = at - base;
+            let (a, b) = self.pair_bodies(at);
+            let (branch, _) = self.branch(at, a, b);
+            let reach = a.radius + b.radius;
+            if branch.norm_squared() >= reach * reach {
+                if slots.touching[k] {
+                    slots.clear(k);
+                }
+                continue;
+            }
+            let geometry = sphere_pair(a, b, branch).expect("the spheres overlap");
+            let motion = pair_kinematics(a, b, &geometry, branch, self.cell);
+            let law = &self.laws[self.law_index(a, b)];
+            pair_result(
+                &geometry,
+                &motion,
+                law,
+                &mut slots.history[k],
+                &mut slots.result[k],
+                self.dt,
+            );
+            let r = slots.result[k];
+            self.noted(base, k, &r, slots.touching, summary);
+            out.push(CrossContact {
+                i: self.pair_i[at],
+                j: self.pair_j[at],
+                force: r.force,
+                torque_i: r.torque_i,
+                torque_j: r.torque_j,
+            });
+        }
+    }
+
+    /// Two passes over a chunk of sphere pairs (module doc), those whose
+    /// second body is below `end` (all, for [`ResultSink::Slots`]).
     fn sphere_chunk(
         &self,
         base: usize,
         mut slots: PairSlots<'_>,
         summary: &mut GatherSummary,
         sink: ResultSink<'_>,
+        end: u32,
     ) {
         let len = slots.history.len();
         let (pair_i, pair_j) = (
@@ -149,11 +222,12 @@ impl PairLoop<'_> {
             let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
             let (branch, _) = self.branch(base + k, a, b);
             let reach = a.radius + b.radius;
-            let touches = branch.norm_squared() < reach * reach;
+            let inside = j < end;
+            let touches = (branch.norm_squared() < reach * reach) & inside;
             touching_slots[touching] = k as u16;
             touching += touches as usize;
             ended_slots[ended] = k as u16;
-            ended += (was_touching & !touches) as usize;
+            ended += (was_touching & !touches & inside) as usize;
         }
         for &k in &ended_slots[..ended] {
             let k = k as usize;
@@ -169,10 +243,10 @@ impl PairLoop<'_> {
                     result[k] = *r;
                 })
             }
-            ResultSink::Particles(force, torque) => {
+            ResultSink::Particles(force, torque, first) => {
                 let (pair_i, pair_j) = (self.pair_i, self.pair_j);
                 self.contacts_in_lanes(base, touching, &mut slots, summary, |at, _, r, _| {
-                    let (i, j) = (pair_i[at] as usize, pair_j[at] as usize);
+                    let (i, j) = (pair_i[at] as usize - first, pair_j[at] as usize - first);
                     force[i] += r.force;
                     torque[i] += r.torque_i;
                     force[j] -= r.force;
@@ -517,7 +591,43 @@ fn pair_result(
     f
 }
 
-impl PairSlots<'_> {
+impl<'s> PairSlots<'s> {
+    /// The slots before `mid` and those from it on.
+    pub fn split_at(self, mid: usize) -> (PairSlots<'s>, PairSlots<'s>) {
+        let (history, history_b) = self.history.split_at_mut(mid);
+        let (warm, warm_b) = self.warm.split_at_mut(mid);
+        let (result, result_b) = self.result.split_at_mut(mid);
+        let (energy, energy_b) = self.energy.split_at_mut(mid);
+        let (touching, touching_b) = self.touching.split_at_mut(mid);
+        (
+            PairSlots {
+                history,
+                warm,
+                result,
+                energy,
+                touching,
+            },
+            PairSlots {
+                history: history_b,
+                warm: warm_b,
+                result: result_b,
+                energy: energy_b,
+                touching: touching_b,
+            },
+        )
+    }
+
+    /// The slots `range` (a shorter borrow).
+    pub fn part(&mut self, range: std::ops::Range<usize>) -> PairSlots<'_> {
+        PairSlots {
+            history: &mut self.history[range.clone()],
+            warm: &mut self.warm[range.clone()],
+            result: &mut self.result[range.clone()],
+            energy: &mut self.energy[range.clone()],
+            touching: &mut self.touching[range],
+        }
+    }
+
     /// Forget the contact of the pair in slot `k`, which has come apart:
     /// history and result back to zero (the gather relies on the zero
     /// result), not touching. The warm slot belongs to the narrow phase,

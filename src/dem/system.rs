@@ -195,7 +195,7 @@ impl DemSystem {
 
     /// [`step`](Self::step) for a caller that reads no pair result after
     /// it (`contacts.results()`: contact forces, points, normals, the
-    /// stress). Where the evaluation allows it — one thread, spheres only,
+    /// stress). Where the evaluation allows it — spheres only,
     /// no energy audit, not a stability-check step, not the first
     /// evaluation, no periodic cell being deformed (whose work bound reads
     /// the results) — the pair loop adds each contact straight onto its
@@ -219,7 +219,6 @@ impl DemSystem {
             .as_ref()
             .is_none_or(|c| c.velocity_gradient == nalgebra::Matrix3::zeros());
         self.gather_scratch.skip_pair_results
-            && rayon::current_num_threads() == 1
             && self.poses.is_empty()
             && self.energy.disabled
             && cell_at_rest
@@ -919,6 +918,9 @@ pub struct GatherScratch {
     /// This evaluation's `pair_loop::safe_overlap` (m), taken once.
     safe_overlap: f64,
     walls: Vec<WallSums>,
+    /// The particle blocks of the scattered pair loop and what they were
+    /// made for: (list builds, blocks, pairs).
+    blocks: ((u64, usize, usize), Vec<usize>),
     /// The step under way was asked for without pair results
     /// ([`DemSystem::step_without_pair_results`]).
     skip_pair_results: bool,

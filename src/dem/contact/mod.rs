@@ -172,17 +172,23 @@ impl PairContacts {
         &self.result
     }
 
-    /// The slots of pairs `range` for the pair loop.
+    /// The slots of all pairs, for the pair loop.
+    pub(crate) fn all_slots(&mut self) -> crate::dem::pair_loop::PairSlots<'_> {
+        crate::dem::pair_loop::PairSlots {
+            history: &mut self.history,
+            warm: &mut self.warm_normal,
+            result: &mut self.result,
+            energy: &mut self.energy,
+            touching: &mut self.touching,
+        }
+    }
+
+    /// The slots of pairs `range`, for the pair loop.
     pub(crate) fn slots(
         &mut self,
         range: std::ops::Range<usize>,
     ) -> crate::dem::pair_loop::PairSlots<'_> {
-        crate::dem::pair_loop::PairSlots {
-            history: &mut self.history[range.clone()],
-            warm: &mut self.warm_normal[range.clone()],
-            result: &mut self.result[range.clone()],
-            energy: &mut self.energy[range.clone()],
-            touching: &mut self.touching[range],
-        }
+        let (_, from) = self.all_slots().split_at(range.start);
+        from.split_at(range.len()).0
     }
 }

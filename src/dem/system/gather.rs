@@ -26,7 +26,7 @@ use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX
 use crate::dem::boundary::wall::wall_bit;
 use crate::dem::contact::body::refresh_bodies;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
-use crate::dem::pair_loop::{safe_overlap, PairFailure, PairSlots, PAIR_CHUNK};
+use crate::dem::pair_loop::{safe_overlap, CrossContact, PairFailure, PairSlots, PAIR_CHUNK};
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -146,33 +146,88 @@ impl DemSystem {
         self.finish_gather()
     }
 
-    /// The force evaluation of a step without pair results (one thread,
-    /// spheres only, module doc): the walls, then the pair loop in list
-    /// order adding each touching pair onto its particles
-    /// ([`PairLoop::scatter_chunk`]), then each particle's walls. The same
-    /// additions in the same order as the gather, so the same bits; the
-    /// touching pairs' result slots keep older values
-    /// (`PairContacts::results_stale`).
+    /// The force evaluation of a step without pair results (module doc):
+    /// the walls, then the pair loop adding each touching pair straight
+    /// onto its particles, then each particle's walls; the touching pairs'
+    /// result slots keep older values (`PairContacts::results_stale`).
+    ///
+    /// The particles are split into one block per thread, contiguous in
+    /// index, with about the same number of pairs (a pair belongs to the
+    /// block of its first body). First, in parallel, each block evaluates
+    /// its pairs that reach a later block (few: the list is in the
+    /// particles' spatial order). Then, in parallel, each block sums onto
+    /// its own particles, in list order: the cross pairs of earlier blocks
+    /// onto their second bodies (they come first in the list), its own
+    /// pairs in SIMD lanes ([`PairLoop::scatter_chunk`]), then its cross
+    /// pairs onto their first bodies (each particle's pairs are sorted by
+    /// the second body, so its cross pairs are its last). Every particle
+    /// thus gets the additions of the gather in the gather's order: the
+    /// same bits for any number of blocks, one thread or many.
     ///
     /// [`PairLoop::scatter_chunk`]: crate::dem::pair_loop::PairLoop::scatter_chunk
     pub(super) fn forces_scattered(&mut self) -> Result<()> {
         self.prepare_pairs();
         self.wall_forces();
         self.prepare_gather();
+        let threads = rayon::current_num_threads();
+        let blocks = self.particle_blocks(threads);
         let mut contacts = std::mem::take(&mut self.contacts);
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
         let mut scratch = std::mem::take(&mut self.gather_scratch);
-        force.fill(Vector3::zeros());
-        torque.fill(Vector3::zeros());
         let pair_loop = self.pair_loop(scratch.safe_overlap);
-        let pairs = contacts.history.len();
-        for (c, start) in (0..pairs).step_by(PAIR_CHUNK).enumerate() {
-            let end = (start + PAIR_CHUNK).min(pairs);
-            let slots = contacts.slots(start..end);
-            let sums = (&mut force[..], &mut torque[..]);
-            pair_loop.scatter_chunk(start, slots, sums, &mut scratch.pairs[c]);
+        let first_pair = |m: usize| self.neighbours.first_pair(m);
+        let pair_ranges: Vec<_> = blocks
+            .windows(2)
+            .map(|b| first_pair(b[0])..first_pair(b[1]))
+            .collect();
+        scratch.pairs.clear();
+        scratch
+            .pairs
+            .resize(threads + pair_ranges.len(), GatherSummary::default());
+        let (cross_summaries, block_summaries) = scratch.pairs.split_at_mut(threads);
+        let cross = self.cross_pairs(&blocks, &mut contacts, &pair_loop, cross_summaries);
+        let mut block_slots = Vec::with_capacity(pair_ranges.len());
+        let mut rest = contacts.all_slots();
+        let mut particle_slices = Vec::with_capacity(pair_ranges.len());
+        let (mut force_rest, mut torque_rest) = (&mut force[..], &mut torque[..]);
+        for (range, b) in pair_ranges.iter().zip(blocks.windows(2)) {
+            let (slots, after) = rest.split_at(range.len());
+            block_slots.push(slots);
+            rest = after;
+            let (f, f_after) = force_rest.split_at_mut(b[1] - b[0]);
+            let (t, t_after) = torque_rest.split_at_mut(b[1] - b[0]);
+            particle_slices.push((f, t));
+            (force_rest, torque_rest) = (f_after, t_after);
         }
+        block_slots
+            .into_par_iter()
+            .zip(particle_slices)
+            .zip(block_summaries.par_iter_mut())
+            .enumerate()
+            .for_each(|(b, ((mut slots, (force, torque)), summary))| {
+                let particles = blocks[b]..blocks[b + 1];
+                let inside = |m: u32| particles.contains(&(m as usize));
+                force.fill(Vector3::zeros());
+                torque.fill(Vector3::zeros());
+                for c in cross.iter().filter(|c| inside(c.j)) {
+                    let j = c.j as usize - particles.start;
+                    force[j] -= c.force;
+                    torque[j] += c.torque_j;
+                }
+                let range = pair_ranges[b].clone();
+                for start in (range.start..range.end).step_by(PAIR_CHUNK) {
+                    let end = (start + PAIR_CHUNK).min(range.end);
+                    let part = slots.part(start - range.start..end - range.start);
+                    let sums = (&mut force[..], &mut torque[..]);
+                    pair_loop.scatter_chunk(start, part, sums, particles.clone(), summary);
+                }
+                for c in cross.iter().filter(|c| inside(c.i)) {
+                    let i = c.i as usize - particles.start;
+                    force[i] += c.force;
+                    torque[i] += c.torque_i;
+                }
+            });
         if !self.walls.is_empty() {
             self.walls_onto_particles((&mut force, &mut torque), &mut scratch);
         }
@@ -184,9 +239,95 @@ impl DemSystem {
         self.finish_gather()
     }
 
+    /// The pairs whose second body lies in a later block than the first
+    /// (bounds `blocks`), evaluated in parallel in equal shares
+    /// ([`PairLoop::cross_pairs`]); the touching ones in list order.
+    ///
+    /// [`PairLoop::cross_pairs`]: crate::dem::pair_loop::PairLoop::cross_pairs
+    fn cross_pairs(
+        &self,
+        blocks: &[usize],
+        contacts: &mut PairContacts,
+        pair_loop: &crate::dem::pair_loop::PairLoop<'_>,
+        summaries: &mut [GatherSummary],
+    ) -> Vec<CrossContact> {
+        let neighbours = &self.neighbours;
+        let mut reaching = Vec::new();
+        for b in blocks.windows(2) {
+            let range = neighbours.first_pair(b[0])..neighbours.first_pair(b[1]);
+            let pair_j = &neighbours.pair_j[range.clone()];
+            let end = b[1] as u32;
+            reaching.extend(
+                (range.start as u32..range.end as u32)
+                    .zip(pair_j)
+                    .filter_map(|(k, &j)| (j >= end).then_some(k)),
+            );
+        }
+        if reaching.is_empty() {
+            return Vec::new();
+        }
+        // Equal shares of the reaching pairs, each over its own stretch of
+        // the list's slots.
+        let share = reaching.len().div_ceil(summaries.len());
+        let shares: Vec<&[u32]> = reaching.chunks(share).collect();
+        let mut slots = Vec::with_capacity(shares.len());
+        let mut rest = contacts.all_slots();
+        let mut taken = 0;
+        for (s, part) in shares.iter().enumerate() {
+            let end = match shares.get(s + 1) {
+                Some(next) => next[0] as usize,
+                None => rest.history.len() + taken,
+            };
+            let (mine, after) = rest.split_at(end - taken);
+            slots.push((taken, mine, *part));
+            rest = after;
+            taken = end;
+        }
+        let found: Vec<Vec<CrossContact>> = slots
+            .into_par_iter()
+            .zip(summaries.par_iter_mut())
+            .map(|((base, mut slots, part), summary)| {
+                let mut out = Vec::with_capacity(part.len());
+                pair_loop.cross_pairs(base, part, &mut slots, summary, &mut out);
+                out
+            })
+            .collect();
+        found.concat()
+    }
+
+    /// The first particle of each of `blocks` blocks of particles of about
+    /// the same cost — a listed pair counts one, a touching pair three
+    /// more (the law in the lanes) — and the number of particles last
+    /// (`blocks + 1` ascending bounds; needs the index by particle). Kept
+    /// while the list and the thread count stay (the touching pairs of
+    /// the step of the build are a good enough weight until the next).
+    fn particle_blocks(&mut self, blocks: usize) -> Vec<usize> {
+        let key = (self.neighbours.builds, blocks, self.neighbours.len());
+        if self.gather_scratch.blocks.0 == key {
+            return self.gather_scratch.blocks.1.clone();
+        }
+        let n = self.particles.len();
+        let touching = &self.contacts.touching;
+        let cost = |k: usize| 1 + 3 * touching.get(k).copied().unwrap_or(false) as usize;
+        let total: usize = (0..self.neighbours.len()).map(cost).sum();
+        let mut bounds = vec![0];
+        let (mut m, mut so_far) = (0, 0);
+        for b in 1..blocks {
+            let target = b * total / blocks;
+            while m < n && so_far < target {
+                so_far += self.neighbours.pairs_as_first(m).map(cost).sum::<usize>();
+                m += 1;
+            }
+            bounds.push(m);
+        }
+        bounds.push(n);
+        self.gather_scratch.blocks = (key, bounds.clone());
+        bounds
+    }
+
     /// After the scattered pair loop: each particle's wall contacts added
-    /// to its sums, by gather chunk (the chunks' wall sums and summaries of
-    /// the gather).
+    /// to its sums, in parallel over the gather's chunks (their wall sums
+    /// and summaries).
     fn walls_onto_particles(
         &self,
         (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
@@ -194,17 +335,21 @@ impl DemSystem {
     ) {
         let walls = self.walls.len();
         let safe_overlap = scratch.safe_overlap;
-        let chunks = force
-            .chunks_mut(GATHER_CHUNK)
-            .zip(torque.chunks_mut(GATHER_CHUNK));
-        for (c, (force, torque)) in chunks.enumerate() {
-            let summary = &mut scratch.chunks[c];
-            let wall_sums = &mut scratch.walls[c * walls..(c + 1) * walls];
-            for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-                let m = c * GATHER_CHUNK + k;
-                self.add_walls(m, (f, t), safe_overlap, summary, wall_sums);
-            }
-        }
+        force
+            .par_chunks_mut(GATHER_CHUNK)
+            .zip(torque.par_chunks_mut(GATHER_CHUNK))
+            .zip(scratch.chunks.par_iter_mut())
+            .zip(scratch.walls.par_chunks_mut(walls))
+            .enumerate()
+            .for_each(|(c, (((force, torque), summary), wall_sums))| {
+                let first = c * GATHER_CHUNK;
+                let touching = &self.wall_touching[first..first + force.len()];
+                // (most particles touch no wall: a tight scan for those that do)
+                for (k, _) in touching.iter().enumerate().filter(|(_, &t)| t != 0) {
+                    let sums = (&mut force[k], &mut torque[k]);
+                    self.add_walls(first + k, sums, safe_overlap, summary, wall_sums);
+                }
+            });
     }
 
     /// The pair loop chunk by chunk, each followed by the gather of the
