@@ -11,6 +11,8 @@ pub mod dem;
 pub mod error;
 pub mod fem;
 pub mod fuzzing;
+#[cfg(target_os = "linux")]
+pub mod huge_pages;
 pub mod io;
 pub mod rve;
 pub mod stress;

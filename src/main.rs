@@ -4,6 +4,11 @@
 use clap::Parser;
 use fexdem::cli::{run, Cli};
 
+/// Transparent huge pages for the large arrays (`fexdem::huge_pages`).
+#[cfg(target_os = "linux")]
+#[global_allocator]
+static ALLOCATOR: fexdem::huge_pages::HugePageAllocator = fexdem::huge_pages::HugePageAllocator;
+
 fn main() {
     let cli = Cli::parse();
     if let Err(error) = run(cli) {
