@@ -396,3 +396,75 @@ fn pair_results_after_a_step_without_them_are_refused() {
         let _ = s.contacts.results();
     });
 }
+
+/// With ellipsoids a step without pair results runs the general one-pass
+/// pair loop and adds each contact onto its particles (one thread; on two
+/// the ordinary parallel loops run): the same trajectory bits as `step`.
+/// A third of the packed box's particles are tri-axial ellipsoids, so
+/// ellipsoid–ellipsoid, ellipsoid–sphere and sphere–sphere contacts are
+/// made, kept and ended against the walls and the moving lid.
+#[test]
+fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
+    let make = || {
+        let mut s = packed_box();
+        let material = friction_material();
+        let mut particles = fexdem::dem::particles::Particles::default();
+        let (seeds, _) = lattice();
+        for (k, seed) in seeds.iter().enumerate() {
+            if k % 3 == 1 {
+                let axes = Vector3::new(seed.radius, 0.85 * seed.radius, 0.7 * seed.radius);
+                particles
+                    .push_ellipsoid(seed, axes, material.density)
+                    .unwrap();
+            } else {
+                particles.push_sphere(seed, material.density);
+            }
+        }
+        let walls = std::mem::take(&mut s.walls);
+        let mut s = DemSystem::new(particles, vec![material], walls, 2e-8);
+        s.gravity = Vector3::new(0.0, 0.0, -9.81);
+        s.energy.disabled = true;
+        s
+    };
+    let run = |skip: bool, threads: usize| {
+        on_threads(threads, || {
+            let mut s = make();
+            let mut skipped = 0;
+            for _ in 0..800 {
+                if skip {
+                    s.step_without_pair_results().unwrap();
+                } else {
+                    s.step().unwrap();
+                }
+                skipped += s.contacts.results_stale as usize;
+            }
+            s.step().unwrap();
+            let p = &s.particles;
+            let vectors = p
+                .position
+                .iter()
+                .chain(&p.velocity)
+                .chain(&p.angular_velocity)
+                .chain(&p.force)
+                .chain(&p.torque)
+                .chain(&s.contacts.history);
+            let results = s.contacts.results();
+            let bits = bits(vectors.chain(results.iter().map(|r| &r.force)));
+            (bits, skipped, s.contacts.touching())
+        })
+    };
+    let (full, _, touching) = run(false, 1);
+    let (lean, skipped, _) = run(true, 1);
+    let (lean_two, skipped_two, _) = run(true, 2);
+    assert!(
+        skipped >= 800 * 15 / 16 - 1,
+        "{skipped} steps skipped the results"
+    );
+    assert_eq!(
+        skipped_two, 0,
+        "two threads keep the results with ellipsoids"
+    );
+    assert!(touching > 100, "{touching} touching pairs");
+    assert!(full == lean, "one thread: the trajectories differ");
+    assert!(full == lean_two, "two threads: the trajectories differ");
+}

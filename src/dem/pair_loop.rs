@@ -113,7 +113,7 @@ impl PairLoop<'_> {
             self.sphere_chunk(base, slots, summary, ResultSink::Slots, u32::MAX);
             None
         } else {
-            self.mixed_chunk(base, slots, summary)
+            self.mixed_chunk(base, slots, summary, ResultSink::Slots)
         }
     }
 
@@ -132,6 +132,9 @@ impl PairLoop<'_> {
     /// come before those as first body. A pair that does not touch adds
     /// zero in the gather, which changes no bit of a sum that starts at +0.
     ///
+    /// With ellipsoids (one pass per pair, [`chunk`]) the block must hold
+    /// every particle. `Some` on a narrow-phase failure, as [`chunk`].
+    ///
     /// [`chunk`]: Self::chunk
     pub fn scatter_chunk(
         &self,
@@ -140,10 +143,16 @@ impl PairLoop<'_> {
         (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
         block: std::ops::Range<usize>,
         summary: &mut GatherSummary,
-    ) {
-        debug_assert!(self.poses.is_empty() && !self.record_energy);
+    ) -> Option<PairFailure> {
+        debug_assert!(!self.record_energy);
         let sink = ResultSink::Particles(force, torque, block.start);
-        self.sphere_chunk(base, slots, summary, sink, block.end as u32);
+        if self.poses.is_empty() {
+            self.sphere_chunk(base, slots, summary, sink, block.end as u32);
+            None
+        } else {
+            debug_assert!(block.start == 0 && block.end == self.bodies.len());
+            self.mixed_chunk(base, slots, summary, sink)
+        }
     }
 
     /// The pairs `cross` (list indices, ascending) of the block of pairs
@@ -338,6 +347,7 @@ impl PairLoop<'_> {
         base: usize,
         mut slots: PairSlots<'_>,
         summary: &mut GatherSummary,
+        mut sink: ResultSink<'_>,
     ) -> Option<PairFailure> {
         for k in 0..slots.history.len() {
             let (i, j) = (
@@ -368,7 +378,8 @@ impl PairLoop<'_> {
             };
             match geometry {
                 Some(g) => {
-                    self.contact(base, k, (i, j), &g, branch, &mut slots, summary);
+                    let sinks = (&mut slots, &mut sink);
+                    self.contact(base, k, (i, j), &g, branch, sinks, summary);
                 }
                 None if slots.touching[k] => {
                     slots.clear(k);
@@ -412,20 +423,26 @@ impl PairLoop<'_> {
         (i, j): (usize, usize),
         g: &PairGeometry,
         branch: Vector3<f64>,
-        slots: &mut PairSlots<'_>,
+        (slots, sink): (&mut PairSlots<'_>, &mut ResultSink<'_>),
         summary: &mut GatherSummary,
     ) {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
         let motion = pair_kinematics(a, b, g, branch, self.cell);
-        let f = pair_result(
-            g,
-            &motion,
-            &self.laws[self.law_index(a, b)],
-            &mut slots.history[k],
-            &mut slots.result[k],
-            self.dt,
-        );
-        self.noted(base, k, &slots.result[k], slots.touching, summary);
+        // (the slot's old overlap is the law's previous one)
+        let mut r = slots.result[k];
+        let law = &self.laws[self.law_index(a, b)];
+        let f = pair_result(g, &motion, law, &mut slots.history[k], &mut r, self.dt);
+        match sink {
+            ResultSink::Slots => slots.result[k] = r,
+            ResultSink::Particles(force, torque, first) => {
+                let (i, j) = (i - *first, j - *first);
+                force[i] += r.force;
+                torque[i] += r.torque_i;
+                force[j] -= r.force;
+                torque[j] += r.torque_j;
+            }
+        }
+        self.noted(base, k, &r, slots.touching, summary);
         if self.record_energy {
             slots.energy[k] = f.energy();
         }

@@ -193,10 +193,19 @@ impl Scenario {
         observe: &mut dyn FnMut(&DemSystem) -> Result<()>,
     ) -> Result<ScenarioOutcome> {
         let mut last_observed = None;
+        // `read`: the caller reads the contacts after this step (the last
+        // step of a loop, a settling check); an observed step is read too.
+        // The other steps need not write the pair results.
         let mut step_and_observe = |system: &mut DemSystem,
-                                    observe: &mut dyn FnMut(&DemSystem) -> Result<()>|
+                                    observe: &mut dyn FnMut(&DemSystem) -> Result<()>,
+                                    read: bool|
          -> Result<()> {
-            system.step()?;
+            let next = system.step + system.drift_pending as u64;
+            if read || next.is_multiple_of(output_every) {
+                system.step()?;
+            } else {
+                system.step_without_pair_results()?;
+            }
             if system.step.is_multiple_of(output_every) {
                 observe(system)?;
                 last_observed = Some(system.step);
@@ -224,8 +233,8 @@ impl Scenario {
                         reason: "evaluated the given configuration (steps = 0)".into(),
                     });
                 }
-                for _ in 0..*steps {
-                    step_and_observe(system, observe)?;
+                for n in 0..*steps {
+                    step_and_observe(system, observe, n + 1 == *steps)?;
                 }
                 ScenarioOutcome {
                     steps: *steps,
@@ -238,8 +247,10 @@ impl Scenario {
                 check_every,
             } => {
                 let mut reason = format!("reached max_steps = {max_steps} before settling");
-                for _ in 0..*max_steps {
-                    step_and_observe(system, observe)?;
+                for n in 0..*max_steps {
+                    let next = system.step + system.drift_pending as u64;
+                    let read = n + 1 == *max_steps || next.is_multiple_of(*check_every);
+                    step_and_observe(system, observe, read)?;
                     if system.step.is_multiple_of(*check_every) {
                         if let Some(ratio) = system.unbalanced_force_ratio() {
                             if ratio < *settle_ratio {
@@ -282,7 +293,7 @@ impl Scenario {
                             *stress = target;
                         }
                     }
-                    step_and_observe(system, observe)?;
+                    step_and_observe(system, observe, n + 1 == total)?;
                 }
                 ScenarioOutcome {
                     steps: total,
@@ -311,13 +322,14 @@ impl Scenario {
                         reason = format!("axial strain {axial_strain} reached");
                         break;
                     }
-                    step_and_observe(system, observe)?;
+                    // (the loop ends before a step: each one is read)
+                    step_and_observe(system, observe, true)?;
                     n += 1;
                 }
                 system.walls[*wall].motion = WallMotion::Fixed;
                 system.walls[*wall].velocity = Vector3::zeros();
-                for _ in 0..*rest_steps {
-                    step_and_observe(system, observe)?;
+                for n in 0..*rest_steps {
+                    step_and_observe(system, observe, n + 1 == *rest_steps)?;
                 }
                 ScenarioOutcome {
                     steps: system.step,

@@ -195,7 +195,8 @@ impl DemSystem {
 
     /// [`step`](Self::step) for a caller that reads no pair result after
     /// it (`contacts.results()`: contact forces, points, normals, the
-    /// stress). Where the evaluation allows it — spheres only,
+    /// stress). Where the evaluation allows it — spheres (ellipsoids on one
+    /// thread),
     /// no energy audit, not a stability-check step, not the first
     /// evaluation, no periodic cell being deformed (whose work bound reads
     /// the results) — the pair loop adds each contact straight onto its
@@ -218,8 +219,11 @@ impl DemSystem {
             .periodic
             .as_ref()
             .is_none_or(|c| c.velocity_gradient == nalgebra::Matrix3::zeros());
+        // (with ellipsoids on one thread only: their pairs are not taken
+        // between blocks of particles)
+        let spheres = self.poses.is_empty();
         self.gather_scratch.skip_pair_results
-            && self.poses.is_empty()
+            && (spheres || rayon::current_num_threads() == 1)
             && self.energy.disabled
             && cell_at_rest
             && !self.step.is_multiple_of(super::stability::CHECK_EVERY)

@@ -163,7 +163,10 @@ fn check(control: &StrainControl, increment: &Matrix3<f64>) -> Result<()> {
 }
 
 /// Apply `increment` to the system and cell under `control` (module doc).
-/// `observe(system)` is called after every step.
+/// `observe(system)` is called after every step; `observes(step)` tells
+/// whether it reads the system's contacts after the step that ends at that
+/// step number (the other steps need not write the pair results,
+/// `DemSystem::step_without_pair_results`).
 pub fn apply_increment(
     system: &mut DemSystem,
     cell: &mut Cell,
@@ -171,6 +174,7 @@ pub fn apply_increment(
     control: &StrainControl,
     name: &str,
     observe: &mut dyn FnMut(&DemSystem) -> Result<()>,
+    observes: &dyn Fn(u64) -> bool,
 ) -> Result<StageReport> {
     check(control, increment)?;
     let dt = system.dt;
@@ -202,7 +206,15 @@ pub fn apply_increment(
         };
         cell.set_velocity_gradient(system, velocity_gradient(&rate, &servo));
         let moves = system.drift_pending;
-        system.step()?;
+        let next = system.step + moves as u64;
+        let read = control.has_servo()
+            || observes(next)
+            || ends_or_checks(control, (ramping, moves), ramp, relax);
+        if read {
+            system.step()?;
+        } else {
+            system.step_without_pair_results()?;
+        }
         if moves {
             cell.advance(system, dt);
         }
@@ -256,4 +268,22 @@ pub fn apply_increment(
         strain: cell.strain_voigt(),
         end_step: system.step,
     })
+}
+
+/// Whether the step about to be taken (`ramping`: in the ramp; `moves`: it
+/// moves the particles; `ramp`, `relax`: the steps counted so far) may be
+/// the last of the loop, or is a relaxation check: its pair results are
+/// read (the stress of the report, the unbalanced force ratio).
+fn ends_or_checks(
+    control: &StrainControl,
+    (ramping, moves): (bool, bool),
+    ramp: u64,
+    relax: u64,
+) -> bool {
+    if ramping {
+        moves && ramp + 1 >= control.steps && control.relax_max_steps == 0
+    } else {
+        let next = relax + 1;
+        next >= control.relax_max_steps || next.is_multiple_of(control.check_every.max(1))
+    }
 }

@@ -130,9 +130,16 @@ impl Rve {
         name: &str,
     ) -> Result<StageReport> {
         let (system, cell) = self.parts_mut();
-        control::apply_increment(system, cell, strain_increment, control, name, &mut |_| {
-            Ok(())
-        })
+        let observe = &mut |_: &DemSystem| Ok(());
+        control::apply_increment(
+            system,
+            cell,
+            strain_increment,
+            control,
+            name,
+            observe,
+            &|_| false,
+        )
     }
 
     /// Bagi stress (Pa) of the current state, eq. (3).

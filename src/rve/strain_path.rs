@@ -96,6 +96,7 @@ impl StrainPath {
                 &stage.control,
                 &stage.name,
                 &mut every,
+                &|step| step.is_multiple_of(output_every.max(1)),
             )?);
         }
         if last_observed != Some(system.step) {

@@ -176,6 +176,7 @@ pub fn finite_difference(rve: &Rve, control: &StrainControl, perturbation: f64) 
                     control,
                     "perturbation",
                     &mut |_| Ok(()),
+                    &|_| false,
                 )?;
                 Ok(to_voigt(&copy.stress()))
             })

@@ -169,8 +169,8 @@ impl DemSystem {
         self.prepare_pairs();
         self.wall_forces();
         self.prepare_gather();
-        let threads = rayon::current_num_threads();
-        let blocks = self.particle_blocks(threads);
+        let blocks = self.particle_blocks(rayon::current_num_threads());
+        let threads = blocks.len() - 1;
         let mut contacts = std::mem::take(&mut self.contacts);
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
@@ -200,12 +200,12 @@ impl DemSystem {
             particle_slices.push((f, t));
             (force_rest, torque_rest) = (f_after, t_after);
         }
-        block_slots
+        let failure = block_slots
             .into_par_iter()
             .zip(particle_slices)
             .zip(block_summaries.par_iter_mut())
             .enumerate()
-            .for_each(|(b, ((mut slots, (force, torque)), summary))| {
+            .filter_map(|(b, ((mut slots, (force, torque)), summary))| {
                 let particles = blocks[b]..blocks[b + 1];
                 let inside = |m: u32| particles.contains(&(m as usize));
                 force.fill(Vector3::zeros());
@@ -220,14 +220,21 @@ impl DemSystem {
                     let end = (start + PAIR_CHUNK).min(range.end);
                     let part = slots.part(start - range.start..end - range.start);
                     let sums = (&mut force[..], &mut torque[..]);
-                    pair_loop.scatter_chunk(start, part, sums, particles.clone(), summary);
+                    let block = particles.clone();
+                    if let Some(failure) =
+                        pair_loop.scatter_chunk(start, part, sums, block, summary)
+                    {
+                        return Some(failure);
+                    }
                 }
                 for c in cross.iter().filter(|c| inside(c.i)) {
                     let i = c.i as usize - particles.start;
                     force[i] += c.force;
                     torque[i] += c.torque_i;
                 }
-            });
+                None
+            })
+            .min_by_key(|failure| failure.0);
         if !self.walls.is_empty() {
             self.walls_onto_particles((&mut force, &mut torque), &mut scratch);
         }
@@ -236,6 +243,7 @@ impl DemSystem {
         self.particles.force = force;
         self.particles.torque = torque;
         self.gather_scratch = scratch;
+        self.pair_failure(failure)?;
         self.finish_gather()
     }
 
@@ -302,6 +310,8 @@ impl DemSystem {
     /// while the list and the thread count stay (the touching pairs of
     /// the step of the build are a good enough weight until the next).
     fn particle_blocks(&mut self, blocks: usize) -> Vec<usize> {
+        // (ellipsoid pairs are not taken between blocks)
+        let blocks = if self.poses.is_empty() { blocks } else { 1 };
         let key = (self.neighbours.builds, blocks, self.neighbours.len());
         if self.gather_scratch.blocks.0 == key {
             return self.gather_scratch.blocks.1.clone();
