@@ -21,7 +21,13 @@ const R: f64 = 1e-3;
 /// moves down, under gravity, with friction: many touching and some skin
 /// pairs, wall contacts on every face after a while.
 fn packed_box() -> DemSystem {
-    let (seeds, (lx, ly, lz)) = lattice();
+    packed_box_of(lattice())
+}
+
+/// The spheres `lattice` (seeds and edge lengths) in the box of
+/// [`packed_box`].
+fn packed_box_of(lattice: (Vec<ParticleSeed>, (f64, f64, f64))) -> DemSystem {
+    let (seeds, (lx, ly, lz)) = lattice;
     let walls = vec![
         fixed_wall(Vector3::zeros(), Vector3::x()),
         fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
@@ -302,11 +308,43 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
     assert!(lanes == scalar, "the lanes and the scalar law differ");
 }
 
+/// Run `s` for `steps` steps, each with or without pair results (`skip`),
+/// then one ordinary step; the bits of the state and of that step's forces
+/// (particles' motion, forces, torques, tangential springs, wall forces,
+/// contact forces), how many steps skipped the results, and the touching
+/// pairs at the end.
+fn steps_then_bits(mut s: DemSystem, steps: usize, skip: bool) -> (Vec<u64>, usize, usize) {
+    let mut skipped = 0;
+    for _ in 0..steps {
+        if skip {
+            s.step_without_pair_results().unwrap();
+        } else {
+            s.step().unwrap();
+        }
+        skipped += s.contacts.results_stale as usize;
+    }
+    s.step().unwrap();
+    let p = &s.particles;
+    let vectors = p
+        .position
+        .iter()
+        .chain(&p.velocity)
+        .chain(&p.angular_velocity)
+        .chain(&p.force)
+        .chain(&p.torque)
+        .chain(&s.contacts.history);
+    let walls: Vec<Vector3<f64>> = s.walls.iter().map(|w| w.force).collect();
+    let contact_forces = s.contacts.results().iter().map(|r| &r.force);
+    let bits = bits(vectors.chain(&walls).chain(contact_forces));
+    (bits, skipped, s.contacts.touching())
+}
+
 /// `step_without_pair_results` adds each contact straight onto its
 /// particles instead of writing its result and gathering; the additions
 /// are the gather's, in the same order, so the trajectory is that of `step`
 /// bit for bit, on one thread and on two or three (one block of particles
-/// per thread, with the pairs between blocks evaluated first). Two systems: the packed box (walls on every face,
+/// per thread, with the pairs between blocks evaluated first, once the
+/// system is large enough: the big box). Two systems: the packed box (walls on every face,
 /// a moving lid, sliding contacts) and the lattice whose pairs fill three
 /// chunks of the pair loop (which also shows that the pairs as second body
 /// of a particle, gathered first, come before its pairs as first body in
@@ -327,39 +365,25 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
         s
     };
     let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, skip: bool, threads: usize| {
-        on_threads(threads, || {
-            let mut s = make();
-            let mut skipped = 0;
-            for _ in 0..steps {
-                if skip {
-                    s.step_without_pair_results().unwrap();
-                } else {
-                    s.step().unwrap();
-                }
-                skipped += s.contacts.results_stale as usize;
-            }
-            s.step().unwrap();
-            let p = &s.particles;
-            let vectors = p
-                .position
-                .iter()
-                .chain(&p.velocity)
-                .chain(&p.angular_velocity)
-                .chain(&p.force)
-                .chain(&p.torque)
-                .chain(&s.contacts.history);
-            let walls: Vec<Vector3<f64>> = s.walls.iter().map(|w| w.force).collect();
-            let results = s.contacts.results();
-            let contact_forces = results.iter().map(|r| &r.force);
-            let bits = bits(vectors.chain(&walls).chain(contact_forces));
-            (bits, skipped, s.contacts.touching())
-        })
+        on_threads(threads, || steps_then_bits(make(), steps, skip))
+    };
+    // 8,000 spheres in the box: enough pairs for three blocks of the
+    // scattered loop (at least 4,096 pairs each, MIN_BLOCK_PAIRS)
+    let big = || {
+        let mut s = packed_box_of(lattice_of(20, 20, 20));
+        s.energy.disabled = true;
+        s
     };
     // (the lattice flies apart: 300 steps keep over 1,000 contacts)
-    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 2] = [
+    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 3] = [
         ("packed box", &packed, 1200, 300),
         ("lattice", &spread, 300, 1000),
+        ("big box", &big, 200, 2000),
     ];
+    let mut probe = big();
+    probe.step().unwrap();
+    let pairs = probe.neighbours.len();
+    assert!(pairs >= 3 * 4096, "{pairs} pairs: fewer than three blocks");
     for (name, make, steps, contacts) in systems {
         let (full, skipped_full, touching) = run(make, steps, false, 1);
         let (lean, skipped, touching_lean) = run(make, steps, true, 1);
@@ -426,33 +450,8 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
         s.energy.disabled = true;
         s
     };
-    let run = |skip: bool, threads: usize| {
-        on_threads(threads, || {
-            let mut s = make();
-            let mut skipped = 0;
-            for _ in 0..800 {
-                if skip {
-                    s.step_without_pair_results().unwrap();
-                } else {
-                    s.step().unwrap();
-                }
-                skipped += s.contacts.results_stale as usize;
-            }
-            s.step().unwrap();
-            let p = &s.particles;
-            let vectors = p
-                .position
-                .iter()
-                .chain(&p.velocity)
-                .chain(&p.angular_velocity)
-                .chain(&p.force)
-                .chain(&p.torque)
-                .chain(&s.contacts.history);
-            let results = s.contacts.results();
-            let bits = bits(vectors.chain(results.iter().map(|r| &r.force)));
-            (bits, skipped, s.contacts.touching())
-        })
-    };
+    let run =
+        |skip: bool, threads: usize| on_threads(threads, || steps_then_bits(make(), 800, skip));
     let (full, _, touching) = run(false, 1);
     let (lean, skipped, _) = run(true, 1);
     let (lean_two, skipped_two, _) = run(true, 2);

@@ -31,6 +31,12 @@ use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
+/// The fewest pairs a block of the scattered pair loop holds: below, the
+/// fixed cost of a parallel phase outweighs its gain (measured: 1,000
+/// spheres, 3,600 pairs, ran half as fast per core on two threads in two
+/// blocks; 8,000 spheres in two blocks 1.3 times as fast as on one thread).
+const MIN_BLOCK_PAIRS: usize = 4096;
+
 impl DemSystem {
     /// Bodies, slot arrays and the overlap guard's threshold for the pair
     /// loop of this evaluation.
@@ -106,20 +112,17 @@ impl DemSystem {
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
         let mut scratch = std::mem::take(&mut self.gather_scratch);
-        let walls = self.walls.len().max(1);
         let results = &self.contacts.result;
         let safe_overlap = scratch.safe_overlap;
-        force
-            .par_chunks_mut(GATHER_CHUNK)
-            .zip(torque.par_chunks_mut(GATHER_CHUNK))
-            .zip(scratch.chunks.par_iter_mut())
-            .zip(scratch.walls.par_chunks_mut(walls))
-            .enumerate()
-            .for_each(|(c, (((force, torque), summary), wall_sums))| {
-                let particles = c * GATHER_CHUNK..c * GATHER_CHUNK + force.len();
-                let sums = (summary, wall_sums);
-                self.gather_part(particles, results, safe_overlap, (force, torque), sums);
-            });
+        for_each_gather_chunk(
+            (&mut force, &mut torque),
+            &mut scratch,
+            self.walls.len(),
+            |c, slices, sums| {
+                let particles = c * GATHER_CHUNK..c * GATHER_CHUNK + slices.0.len();
+                self.gather_part(particles, results, safe_overlap, slices, sums);
+            },
+        );
         self.particles.force = force;
         self.particles.torque = torque;
         self.gather_scratch = scratch;
@@ -132,18 +135,31 @@ impl DemSystem {
         self.prepare_pairs();
         self.wall_forces();
         self.prepare_gather();
+        let failure = self.with_force_buffers(|system, contacts, sums, scratch| {
+            system.pairs_then_particles(contacts, sums, scratch)
+        });
+        self.pair_failure(failure)?;
+        self.finish_gather()
+    }
+
+    /// `body(self, contacts, (force, torque), scratch)` with the pair
+    /// slots, the force and torque arrays and the gather's buffers taken
+    /// out of the system (so that `body` may read the rest of it), put
+    /// back after.
+    fn with_force_buffers<R>(
+        &mut self,
+        body: impl FnOnce(&Self, &mut PairContacts, ChunkSlices<'_>, &mut GatherScratch) -> R,
+    ) -> R {
         let mut contacts = std::mem::take(&mut self.contacts);
         let mut force = std::mem::take(&mut self.particles.force);
         let mut torque = std::mem::take(&mut self.particles.torque);
         let mut scratch = std::mem::take(&mut self.gather_scratch);
-        let failure =
-            self.pairs_then_particles(&mut contacts, (&mut force, &mut torque), &mut scratch);
+        let outcome = body(self, &mut contacts, (&mut force, &mut torque), &mut scratch);
         self.contacts = contacts;
         self.particles.force = force;
         self.particles.torque = torque;
         self.gather_scratch = scratch;
-        self.pair_failure(failure)?;
-        self.finish_gather()
+        outcome
     }
 
     /// The force evaluation of a step without pair results (module doc):
@@ -170,11 +186,23 @@ impl DemSystem {
         self.wall_forces();
         self.prepare_gather();
         let blocks = self.particle_blocks(rayon::current_num_threads());
+        let failure = self.with_force_buffers(|system, contacts, (force, torque), scratch| {
+            system.scatter_pairs_onto_particles(&blocks, contacts, (force, torque), scratch)
+        });
+        self.pair_failure(failure)?;
+        self.finish_gather()
+    }
+
+    /// The body of [`forces_scattered`](Self::forces_scattered), on the
+    /// buffers taken out of the system, for the particle blocks `blocks`.
+    fn scatter_pairs_onto_particles(
+        &self,
+        blocks: &[usize],
+        contacts: &mut PairContacts,
+        (force, torque): ChunkSlices<'_>,
+        scratch: &mut GatherScratch,
+    ) -> Option<PairFailure> {
         let threads = blocks.len() - 1;
-        let mut contacts = std::mem::take(&mut self.contacts);
-        let mut force = std::mem::take(&mut self.particles.force);
-        let mut torque = std::mem::take(&mut self.particles.torque);
-        let mut scratch = std::mem::take(&mut self.gather_scratch);
         let pair_loop = self.pair_loop(scratch.safe_overlap);
         let first_pair = |m: usize| self.neighbours.first_pair(m);
         let pair_ranges: Vec<_> = blocks
@@ -186,7 +214,7 @@ impl DemSystem {
             .pairs
             .resize(threads + pair_ranges.len(), GatherSummary::default());
         let (cross_summaries, block_summaries) = scratch.pairs.split_at_mut(threads);
-        let cross = self.cross_pairs(&blocks, &mut contacts, &pair_loop, cross_summaries);
+        let cross = self.cross_pairs(blocks, contacts, &pair_loop, cross_summaries);
         let mut block_slots = Vec::with_capacity(pair_ranges.len());
         let mut rest = contacts.all_slots();
         let mut particle_slices = Vec::with_capacity(pair_ranges.len());
@@ -236,15 +264,10 @@ impl DemSystem {
             })
             .min_by_key(|failure| failure.0);
         if !self.walls.is_empty() {
-            self.walls_onto_particles((&mut force, &mut torque), &mut scratch);
+            self.walls_onto_particles((force, torque), scratch);
         }
         contacts.results_stale = true;
-        self.contacts = contacts;
-        self.particles.force = force;
-        self.particles.torque = torque;
-        self.gather_scratch = scratch;
-        self.pair_failure(failure)?;
-        self.finish_gather()
+        failure
     }
 
     /// The pairs whose second body lies in a later block than the first
@@ -303,15 +326,21 @@ impl DemSystem {
         found.concat()
     }
 
-    /// The first particle of each of `blocks` blocks of particles of about
+    /// The first particle of each of at most `blocks` blocks of particles of about
     /// the same cost — a listed pair counts one, a touching pair three
     /// more (the law in the lanes) — and the number of particles last
     /// (`blocks + 1` ascending bounds; needs the index by particle). Kept
     /// while the list and the thread count stay (the touching pairs of
     /// the step of the build are a good enough weight until the next).
     fn particle_blocks(&mut self, blocks: usize) -> Vec<usize> {
-        // (ellipsoid pairs are not taken between blocks)
-        let blocks = if self.poses.is_empty() { blocks } else { 1 };
+        // (ellipsoid pairs are not taken between blocks; a small system,
+        // such as an RVE evaluated beside others, is one block)
+        let large = self.neighbours.len() >= 2 * MIN_BLOCK_PAIRS;
+        let blocks = if self.poses.is_empty() && large {
+            blocks.min(self.neighbours.len() / MIN_BLOCK_PAIRS)
+        } else {
+            1
+        };
         let key = (self.neighbours.builds, blocks, self.neighbours.len());
         if self.gather_scratch.blocks.0 == key {
             return self.gather_scratch.blocks.1.clone();
@@ -343,23 +372,23 @@ impl DemSystem {
         (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
         scratch: &mut GatherScratch,
     ) {
-        let walls = self.walls.len();
         let safe_overlap = scratch.safe_overlap;
-        force
-            .par_chunks_mut(GATHER_CHUNK)
-            .zip(torque.par_chunks_mut(GATHER_CHUNK))
-            .zip(scratch.chunks.par_iter_mut())
-            .zip(scratch.walls.par_chunks_mut(walls))
-            .enumerate()
-            .for_each(|(c, (((force, torque), summary), wall_sums))| {
+        let walls = self.walls.len();
+        for_each_gather_chunk(
+            (force, torque),
+            scratch,
+            walls,
+            |c, (force, torque), sums| {
+                let (summary, wall_sums) = sums;
                 let first = c * GATHER_CHUNK;
                 let touching = &self.wall_touching[first..first + force.len()];
                 // (most particles touch no wall: a tight scan for those that do)
                 for (k, _) in touching.iter().enumerate().filter(|(_, &t)| t != 0) {
-                    let sums = (&mut force[k], &mut torque[k]);
-                    self.add_walls(first + k, sums, safe_overlap, summary, wall_sums);
+                    let slices = (&mut force[k], &mut torque[k]);
+                    self.add_walls(first + k, slices, safe_overlap, summary, wall_sums);
                 }
-            });
+            },
+        );
     }
 
     /// The pair loop chunk by chunk, each followed by the gather of the
@@ -550,4 +579,28 @@ impl DemSystem {
             .fold(GatherSummary::default(), |a, b| a.then(b));
         self.check_gathered(&summary)
     }
+}
+
+/// The force and torque slices of a chunk of the gather.
+type ChunkSlices<'a> = (&'a mut [Vector3<f64>], &'a mut [Vector3<f64>]);
+/// The summary and wall sums of a chunk of the gather.
+type ChunkSums<'a> = (&'a mut GatherSummary, &'a mut [WallSums]);
+
+/// `body(c, (force, torque), (summary, wall sums))` for every chunk c of
+/// [`GATHER_CHUNK`] particles, in parallel (`walls` walls).
+fn for_each_gather_chunk(
+    (force, torque): ChunkSlices<'_>,
+    scratch: &mut GatherScratch,
+    walls: usize,
+    body: impl Fn(usize, ChunkSlices<'_>, ChunkSums<'_>) + Sync + Send,
+) {
+    force
+        .par_chunks_mut(GATHER_CHUNK)
+        .zip(torque.par_chunks_mut(GATHER_CHUNK))
+        .zip(scratch.chunks.par_iter_mut())
+        .zip(scratch.walls.par_chunks_mut(walls.max(1)))
+        .enumerate()
+        .for_each(|(c, (((force, torque), summary), wall_sums))| {
+            body(c, (force, torque), (summary, wall_sums))
+        });
 }
