@@ -168,8 +168,8 @@ impl DemSystem {
     /// result slots keep older values (`PairContacts::results_stale`).
     ///
     /// The particles are split into one block per thread, contiguous in
-    /// index, with about the same number of pairs (a pair belongs to the
-    /// block of its first body). First, in parallel, each block evaluates
+    /// index, of about the same cost ([`particle_blocks`]; a pair belongs
+    /// to the block of its first body). First, in parallel, each block evaluates
     /// its pairs that reach a later block (few: the list is in the
     /// particles' spatial order). Then, in parallel, each block sums onto
     /// its own particles, in list order: the cross pairs of earlier blocks
@@ -181,6 +181,7 @@ impl DemSystem {
     /// same bits for any number of blocks, one thread or many.
     ///
     /// [`PairLoop::scatter_chunk`]: crate::dem::pair_loop::PairLoop::scatter_chunk
+    /// [`particle_blocks`]: Self::particle_blocks
     pub(super) fn forces_scattered(&mut self) -> Result<()> {
         self.prepare_pairs();
         self.wall_forces();
@@ -284,7 +285,9 @@ impl DemSystem {
     ) -> Vec<CrossContact> {
         let neighbours = &self.neighbours;
         let mut reaching = Vec::new();
-        for b in blocks.windows(2) {
+        // (no pair of the last block reaches beyond it)
+        let windows = blocks.len() - 1;
+        for b in blocks.windows(2).take(windows - 1) {
             let range = neighbours.first_pair(b[0])..neighbours.first_pair(b[1]);
             let pair_j = &neighbours.pair_j[range.clone()];
             let end = b[1] as u32;
