@@ -182,18 +182,10 @@ impl PairLoop<'_> {
                 continue;
             }
             let geometry = sphere_pair(a, b, branch).expect("the spheres overlap");
-            let motion = pair_kinematics(a, b, &geometry, branch, self.cell);
-            let law = &self.laws[self.law_index(a, b)];
-            pair_result(
-                &geometry,
-                &motion,
-                law,
-                &mut slots.history[k],
-                &mut slots.result[k],
-                self.dt,
-            );
-            let r = slots.result[k];
-            self.noted(base, k, &r, slots.touching, summary);
+            let pair = (self.pair_i[at] as usize, self.pair_j[at] as usize);
+            let sinks = (&mut *slots, &mut ResultSink::Slots);
+            self.contact(base, k, pair, &geometry, branch, sinks, summary);
+            let r = &slots.result[k];
             out.push(CrossContact {
                 i: self.pair_i[at],
                 j: self.pair_j[at],
@@ -255,11 +247,8 @@ impl PairLoop<'_> {
             ResultSink::Particles(force, torque, first) => {
                 let (pair_i, pair_j) = (self.pair_i, self.pair_j);
                 self.contacts_in_lanes(base, touching, &mut slots, summary, |at, _, r, _| {
-                    let (i, j) = (pair_i[at] as usize - first, pair_j[at] as usize - first);
-                    force[i] += r.force;
-                    torque[i] += r.torque_i;
-                    force[j] -= r.force;
-                    torque[j] += r.torque_j;
+                    let pair = (pair_i[at] as usize, pair_j[at] as usize);
+                    add_onto_particles((force, torque, first), pair, r);
                 })
             }
         }
@@ -435,11 +424,7 @@ impl PairLoop<'_> {
         match sink {
             ResultSink::Slots => slots.result[k] = r,
             ResultSink::Particles(force, torque, first) => {
-                let (i, j) = (i - *first, j - *first);
-                force[i] += r.force;
-                torque[i] += r.torque_i;
-                force[j] -= r.force;
-                torque[j] += r.torque_j;
+                add_onto_particles((force, torque, *first), (i, j), &r)
             }
         }
         self.noted(base, k, &r, slots.touching, summary);
@@ -606,6 +591,22 @@ fn pair_result(
         normal: g.normal,
     };
     f
+}
+
+/// Add the result `r` of pair (i, j) onto the forces and torques of its
+/// particles: `+f` and `τ_i` on i, `−f` and `τ_j` on j (`force`, `torque`
+/// start at particle `first`).
+#[inline(always)]
+fn add_onto_particles(
+    (force, torque, first): (&mut [Vector3<f64>], &mut [Vector3<f64>], usize),
+    (i, j): (usize, usize),
+    r: &PairResult,
+) {
+    let (i, j) = (i - first, j - first);
+    force[i] += r.force;
+    torque[i] += r.torque_i;
+    force[j] -= r.force;
+    torque[j] += r.torque_j;
 }
 
 impl<'s> PairSlots<'s> {

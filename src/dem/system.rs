@@ -345,14 +345,9 @@ impl DemSystem {
             return 0.0;
         }
         let l = &cell.velocity_gradient;
-        let power: f64 = (0..self.contacts.result.len())
-            .filter(|&k| self.contacts.results()[k].overlap > 0.0)
-            .map(|k| {
-                self.contacts.results()[k]
-                    .force
-                    .dot(&(l * self.branch_vector(k)))
-                    .abs()
-            })
+        let power: f64 = (self.contacts.results().iter().enumerate())
+            .filter(|(_, r)| r.overlap > 0.0)
+            .map(|(k, r)| r.force.dot(&(l * self.branch_vector(k))).abs())
             .sum();
         power * self.dt
     }
@@ -886,20 +881,21 @@ impl GatherSummary {
 
     /// This summary followed by `later` (a chunk of higher particles).
     fn then(self, later: &GatherSummary) -> GatherSummary {
-        let first = |a: Option<usize>, b: Option<usize>| match (a, b) {
-            (Some(x), Some(y)) => Some(x.min(y)),
-            (x, y) => x.or(y),
-        };
-        let first_pair = match (self.excessive_pair, later.excessive_pair) {
-            (Some(x), Some(y)) => Some(if y.0 < x.0 { y } else { x }),
-            (x, y) => x.or(y),
-        };
         GatherSummary {
-            excessive_pair: first_pair,
-            excessive_wall: first(self.excessive_wall, later.excessive_wall),
+            excessive_pair: first_of(self.excessive_pair, later.excessive_pair, |p| p.0),
+            excessive_wall: first_of(self.excessive_wall, later.excessive_wall, |&w| w),
             stiffest_pair: self.stiffest_pair.stiffer(later.stiffest_pair),
             stiffest_wall: self.stiffest_wall.stiffer(later.stiffest_wall),
         }
+    }
+}
+
+/// The one of `a`, `b` with the lower `index` (the first in list or slot
+/// order), or the one that is there.
+fn first_of<T>(a: Option<T>, b: Option<T>, index: impl Fn(&T) -> usize) -> Option<T> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(if index(&y) < index(&x) { y } else { x }),
+        (x, y) => x.or(y),
     }
 }
 

@@ -109,23 +109,14 @@ impl DemSystem {
     /// chunks of particles (module doc).
     pub(super) fn accumulate(&mut self) -> Result<()> {
         self.prepare_gather();
-        let mut force = std::mem::take(&mut self.particles.force);
-        let mut torque = std::mem::take(&mut self.particles.torque);
-        let mut scratch = std::mem::take(&mut self.gather_scratch);
-        let results = &self.contacts.result;
-        let safe_overlap = scratch.safe_overlap;
-        for_each_gather_chunk(
-            (&mut force, &mut torque),
-            &mut scratch,
-            self.walls.len(),
-            |c, slices, sums| {
+        self.with_force_buffers(|system, contacts, sums, scratch| {
+            let (results, safe_overlap) = (&contacts.result, scratch.safe_overlap);
+            let walls = system.walls.len();
+            for_each_gather_chunk(sums, scratch, walls, |c, slices, sums| {
                 let particles = c * GATHER_CHUNK..c * GATHER_CHUNK + slices.0.len();
-                self.gather_part(particles, results, safe_overlap, slices, sums);
-            },
-        );
-        self.particles.force = force;
-        self.particles.torque = torque;
-        self.gather_scratch = scratch;
+                system.gather_part(particles, results, safe_overlap, slices, sums);
+            });
+        });
         self.finish_gather()
     }
 
