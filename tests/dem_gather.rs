@@ -395,9 +395,10 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
             );
         }
         assert_eq!(skipped_full, 0, "{name}");
-        // all but the stability-check steps (one in 16) and the first
+        // all but the stability-check steps and the first
+        let checks = steps.div_ceil(fexdem::dem::stability::CHECK_EVERY as usize);
         assert!(
-            skipped >= steps * 15 / 16 - 1,
+            skipped >= steps - checks - 1,
             "{name}: {skipped} steps skipped the results"
         );
         assert!(touching > contacts, "{name}: {touching} touching pairs");
@@ -466,4 +467,128 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
     assert!(touching > 100, "{touching} touching pairs");
     assert!(full == lean, "one thread: the trajectories differ");
     assert!(full == lean_two, "two threads: the trajectories differ");
+}
+
+/// The explicit-stability sums (`stability::stability_sums`) are, bit for
+/// bit and for 1 and 2 threads, each particle's own contacts summed in list
+/// order: its pairs as
+/// second body, then as first body, then its walls, each adding
+/// `k_n w` and `c_n w` with `c_n = 2 ξ sqrt(m* k_n)`,
+/// `w = 1/m + |r × n|²/I` (spheres); fixed particles get zero.
+#[test]
+fn stability_sums_are_each_particles_contacts_in_list_order() {
+    use fexdem::dem::stability::{stability_sums, StabilitySums};
+    let settled = |threads: usize| {
+        on_threads(threads, || {
+            let (mut seeds, lengths) = lattice();
+            for seed in seeds.iter_mut().step_by(7) {
+                seed.fixed = true;
+            }
+            let mut s = packed_box_of((seeds, lengths));
+            for _ in 0..800 {
+                s.step().unwrap();
+            }
+            let sums = stability_sums(&s);
+            (s, sums)
+        })
+    };
+    let (s, sums) = settled(1);
+    let (_, sums_two_threads) = settled(2);
+    let p = &s.particles;
+    let results = s.contacts.results();
+    // (one material: one pair law; the walls' laws of the same material)
+    let pair_xi = s.pair_laws[0].normal_damping_ratio;
+    let add = |sums: &mut StabilitySums,
+               xi: f64,
+               m: usize,
+               r: &fexdem::dem::contact::PairResult,
+               arm: Vector3<f64>| {
+        let c = 2.0 * xi * (r.mass_effective * r.normal_stiffness).sqrt();
+        let w = 1.0 / p.mass[m] + arm.cross(&r.normal).norm_squared() / p.inertia[m].x;
+        sums.stiffness += r.normal_stiffness * w;
+        sums.damping += c * w;
+        sums.contacts += 1;
+    };
+    let n_walls = s.walls.len();
+    let (mut pair_contacts, mut fixed_with_contacts) = (0, 0);
+    for m in 0..p.len() {
+        let mut expected = StabilitySums::default();
+        for &k in s.neighbours.pairs_as_second(m) {
+            let (k, i) = (k as usize, s.neighbours.pair_i[k as usize] as usize);
+            if results[k].overlap > 0.0 {
+                let r = &results[k];
+                add(
+                    &mut expected,
+                    pair_xi,
+                    m,
+                    r,
+                    r.point - p.position[i] - (p.position[m] - p.position[i]),
+                );
+            }
+        }
+        for k in s.neighbours.pairs_as_first(m) {
+            if results[k].overlap > 0.0 {
+                add(
+                    &mut expected,
+                    pair_xi,
+                    m,
+                    &results[k],
+                    results[k].point - p.position[m],
+                );
+            }
+        }
+        for w in 0..n_walls {
+            let r = &s.wall_results[m * n_walls + w];
+            if r.overlap > 0.0 {
+                let xi = s.wall_laws[w].normal_damping_ratio;
+                add(&mut expected, xi, m, r, r.point - p.position[m]);
+            }
+        }
+        pair_contacts += expected.contacts;
+        if p.fixed[m] {
+            fixed_with_contacts += (expected.contacts > 0) as usize;
+            expected = StabilitySums::default();
+        }
+        assert_eq!(sums[m], expected, "particle {m}");
+        assert_eq!(sums_two_threads[m], expected, "particle {m}, 2 threads");
+    }
+    assert!(pair_contacts > 500, "{pair_contacts} contacts");
+    assert!(
+        fixed_with_contacts > 10,
+        "{fixed_with_contacts} fixed particles touch"
+    );
+}
+
+/// The state check after the kick names the lowest-numbered bad particle,
+/// for 1 and 2 threads, over several chunks of particles: with a NaN
+/// velocity at particle 1,234 that one ("non-finite"), else the first
+/// particle of the top layer (3,600), which a shrunken domain leaves
+/// outside ("left the domain").
+#[test]
+fn the_first_bad_particle_is_named_for_any_thread_count() {
+    let failure = |threads: usize, nan: bool| {
+        on_threads(threads, || {
+            let (seeds, lengths) = lattice_of(20, 20, 10);
+            let mut s = packed_box_of((seeds, lengths));
+            s.step().unwrap();
+            // below the centres of the top layer (z = 9.5 pitch), above the rest
+            s.domain.1.z = 9.0 * 1.99 * R;
+            if nan {
+                s.particles.velocity[1234].y = f64::NAN;
+            }
+            s.step().expect_err("a bad particle").to_string()
+        })
+    };
+    for threads in [1, 2] {
+        let left = failure(threads, false);
+        assert!(
+            left.contains("particle 3600 left the domain"),
+            "{threads} threads: {left}"
+        );
+        let nan = failure(threads, true);
+        assert!(
+            nan.contains("particle 1234 has a non-finite"),
+            "{threads} threads: {nan}"
+        );
+    }
 }

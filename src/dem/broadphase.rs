@@ -31,6 +31,7 @@
 //! `2 d_max + ε |b|`, and a pair not listed had `|b⁰| ≥ r_i + r_j + skin`.
 
 use super::boundary::periodic::PeriodicCell;
+use super::integrate::DisplacementWatch;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
@@ -93,6 +94,19 @@ impl NeighbourList {
             .par_iter()
             .zip(self.reference_position.par_iter())
             .any(|(x, x0)| (x - x0).norm_squared() > limit)
+    }
+
+    /// The bound [`Self::needs_rebuild`] tests, for a drift of `n`
+    /// particles to test while it moves them (`integrate::drift_watched`);
+    /// `None` when the list must be rebuilt anyway (never built, other
+    /// particles, a periodic build).
+    pub fn displacement_watch(&self, n: usize) -> Option<DisplacementWatch<'_>> {
+        (self.reference_position.len() == n && self.reference_cell.is_none()).then(|| {
+            DisplacementWatch {
+                reference: &self.reference_position,
+                limit_squared: 0.25 * self.skin * self.skin,
+            }
+        })
     }
 
     /// Rebuild the list from scratch for the current positions.

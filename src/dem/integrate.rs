@@ -67,12 +67,27 @@ const FIXED_POINT_ITERATIONS: usize = 30;
 /// The kick: half-step velocities from the forces of step n (eq. 29), and
 /// the accelerations of step n.
 pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f64) {
+    kick_watched(particles, gravity, alpha, dt, |_, _, _| false);
+}
+
+/// [`kick`], and the first particle (lowest index) whose position and new
+/// velocities `is_bad(x, v, ω)` flags — the state check of the step, made
+/// in the same pass while the velocities are at hand instead of a second
+/// pass over all of them.
+pub fn kick_watched(
+    particles: &mut Particles,
+    gravity: Vector3<f64>,
+    alpha: f64,
+    dt: f64,
+    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
+) -> Option<usize> {
     let decay = (1.0 - 0.5 * alpha * dt) / (1.0 + 0.5 * alpha * dt);
     let gain = dt / (1.0 + 0.5 * alpha * dt);
     // Reciprocals once, so a particle's update has one division (1/m),
     // not a dozen: the divider is the slowest unit of the core.
     let inv_dt = 1.0 / dt;
     let Particles {
+        position,
         velocity,
         angular_velocity,
         force,
@@ -92,7 +107,7 @@ pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f6
         .zip(acceleration.par_chunks_mut(CHUNK))
         .zip(angular_acceleration.par_chunks_mut(CHUNK))
         .enumerate()
-        .for_each(|(c, (((v, w), a), alpha_dot))| {
+        .filter_map(|(c, (((v, w), a), alpha_dot))| {
             let base = c * CHUNK;
             for k in 0..v.len() {
                 let i = base + k;
@@ -118,7 +133,15 @@ pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f6
                     }
                 }
             }
-        });
+            // (a plain loop without a branch per particle until one is found)
+            let x = &position[base..base + v.len()];
+            let flagged = |k: usize| is_bad(&x[k], &v[k], &w[k]);
+            if !(0..v.len()).fold(false, |any, k| any | flagged(k)) {
+                return None;
+            }
+            (0..v.len()).find(|&k| flagged(k)).map(|k| base + k)
+        })
+        .min()
 }
 
 /// The inertia of one body at orientation q_n in the global frame.
@@ -206,16 +229,56 @@ fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     v + tv * s + theta.cross(&tv) * c
 }
 
-/// The drift: positions and orientations to step n+1.
+/// The drift: positions and orientations to step n+1, in one pass over
+/// the particles (`x_{n+1} = x_n + Δt v_{n+1/2}`, [`turn`]).
 pub fn drift(particles: &mut Particles, dt: f64) {
+    drift_watched(particles, dt, None);
+}
+
+/// The neighbour list's displacement bound: the positions of its last
+/// build (m) and the squared displacement (m²) beyond which it must be
+/// rebuilt (`NeighbourList::needs_rebuild`).
+pub struct DisplacementWatch<'a> {
+    pub reference: &'a [Vector3<f64>],
+    pub limit_squared: f64,
+}
+
+/// [`drift`], and whether some particle has moved beyond the bound of
+/// `watch` from its reference position (false without a watch): the test
+/// `NeighbourList::needs_rebuild` makes, in the same pass while the new
+/// positions are at hand instead of a second pass over all of them.
+pub fn drift_watched(
+    particles: &mut Particles,
+    dt: f64,
+    watch: Option<&DisplacementWatch>,
+) -> bool {
     let Particles {
-        position, velocity, ..
+        position,
+        velocity,
+        orientation,
+        angular_velocity,
+        ..
     } = particles;
+    let reference = watch.map_or(&[][..], |w| w.reference);
+    let limit_squared = watch.map_or(f64::INFINITY, |w| w.limit_squared);
     position
-        .par_iter_mut()
-        .zip(velocity.par_iter())
-        .for_each(|(x, v)| *x += v * dt);
-    turn_orientations(particles, dt);
+        .par_chunks_mut(CHUNK)
+        .zip(orientation.par_chunks_mut(CHUNK))
+        .zip(velocity.par_chunks(CHUNK))
+        .zip(angular_velocity.par_chunks(CHUNK))
+        .enumerate()
+        .map(|(c, (((x, q), v), w))| {
+            let reference = reference.get(c * CHUNK..c * CHUNK + x.len()).unwrap_or(&[]);
+            for k in 0..x.len() {
+                x[k] += v[k] * dt;
+                turn(&mut q[k], &w[k], dt);
+            }
+            // (a plain loop without a branch per particle)
+            x.iter().zip(reference).fold(false, |moved, (x, x0)| {
+                moved | ((x - x0).norm_squared() > limit_squared)
+            })
+        })
+        .reduce(|| false, |a, b| a | b)
 }
 
 /// The drift in a periodic cell deformed over the step by the map
@@ -245,7 +308,7 @@ pub fn drift_convected(
     turn_orientations(particles, dt);
 }
 
-/// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised.
+/// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n` for every particle.
 fn turn_orientations(particles: &mut Particles, dt: f64) {
     let Particles {
         orientation,
@@ -255,14 +318,18 @@ fn turn_orientations(particles: &mut Particles, dt: f64) {
     orientation
         .par_iter_mut()
         .zip(angular_velocity.par_iter())
-        .for_each(|(q, w)| {
-            let turn = w * dt;
-            if turn.norm_squared() > 0.0 {
-                let turned = (rotation_of(&turn) * *q).into_inner();
-                // Renormalised by one division and four products.
-                *q = UnitQuaternion::new_unchecked(turned * (1.0 / turned.norm()));
-            }
-        });
+        .for_each(|(q, w)| turn(q, w, dt));
+}
+
+/// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised (unchanged when ω = 0).
+#[inline]
+fn turn(q: &mut UnitQuaternion<f64>, w: &Vector3<f64>, dt: f64) {
+    let turn = w * dt;
+    if turn.norm_squared() > 0.0 {
+        let turned = (rotation_of(&turn) * *q).into_inner();
+        // Renormalised by one division and four products.
+        *q = UnitQuaternion::new_unchecked(turned * (1.0 / turned.norm()));
+    }
 }
 
 /// The unit quaternion of the rotation vector θ (rad):
@@ -305,5 +372,68 @@ mod rotation_tests {
             );
             assert!((series.into_inner().norm() - 1.0).abs() < 4e-16);
         }
+    }
+}
+
+#[cfg(test)]
+mod drift_tests {
+    use super::*;
+    use crate::dem::broadphase::NeighbourList;
+    use crate::dem::particles::ParticleSeed;
+
+    /// 3,000 spheres on a line (three chunks of the drift), all at rest
+    /// but one, which moves along x at `speed` and spins.
+    fn line(moving: usize, speed: f64) -> Particles {
+        let mut p = Particles::default();
+        for k in 0..3000 {
+            let fast = k == moving;
+            p.push_sphere(
+                &ParticleSeed {
+                    position: Vector3::new(k as f64 * 2e-3, 0.0, 0.0),
+                    radius: 1e-3,
+                    orientation: UnitQuaternion::identity(),
+                    velocity: Vector3::new(if fast { speed } else { 0.0 }, 0.0, 0.0),
+                    angular_velocity: Vector3::new(0.0, 0.0, if fast { 3.0 } else { 0.0 }),
+                    material: 0,
+                    fixed: false,
+                },
+                2500.0,
+            );
+        }
+        p
+    }
+
+    /// The watched drift moves everything as the plain one, and tells
+    /// whether a particle has gone beyond half the skin from where the list
+    /// was built exactly when `needs_rebuild` says so afterwards: the one
+    /// moving particle of each chunk crosses the bound after the step its
+    /// displacement first exceeds skin/2.
+    #[test]
+    fn watched_drift_answers_needs_rebuild() {
+        let (skin, dt, speed) = (1e-4, 1e-3, 0.012);
+        for moving in [0, 1500, 2999] {
+            let mut watched = line(moving, speed);
+            let mut plain = watched.clone();
+            let mut list = NeighbourList::new(skin);
+            list.build(&watched.position, &watched.radius);
+            let mut crossed_at = None;
+            for step in 1..=10 {
+                let watch = list.displacement_watch(watched.len());
+                let moved = drift_watched(&mut watched, dt, watch.as_ref());
+                drift(&mut plain, dt);
+                assert_eq!(moved, list.needs_rebuild(&watched.position), "step {step}");
+                if moved && crossed_at.is_none() {
+                    crossed_at = Some(step);
+                }
+            }
+            // 12 µm per step: 5 steps make 60 µm > skin/2 = 50 µm, 4 do not
+            assert_eq!(crossed_at, Some(5), "particle {moving}");
+            assert_eq!(watched.position, plain.position);
+            assert_eq!(watched.orientation, plain.orientation);
+            assert_ne!(watched.orientation[moving], UnitQuaternion::identity());
+        }
+        // without a watch (no list yet) it cannot tell
+        let mut p = line(0, speed);
+        assert!(!drift_watched(&mut p, 1.0, None));
     }
 }

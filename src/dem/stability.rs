@@ -53,9 +53,15 @@ use rayon::prelude::*;
 /// Largest `A_p + 2 B_p` of a particle (see the module doc; the scheme is
 /// unstable beyond 4).
 pub const PARTICLE_STABILITY_LIMIT: f64 = 3.6;
-/// Steps between checks: stiffness and damping change slowly compared with
-/// the growth of an unstable mode (thousands of steps in the oedometer).
-pub const CHECK_EVERY: u64 = 16;
+/// Steps between checks (step 0, the given configuration, is checked):
+/// stiffness and damping change slowly compared with the growth of an
+/// unstable mode (thousands of steps in the oedometer: ×30 in 3,000
+/// steps, so ×1.07 over 64). A check reads every contact result once
+/// (5.3 ms for 30,000 spheres on one thread, 1.3 steps), and a step that
+/// checks must write the pair results (`DemSystem::step_without_pair_results`),
+/// so every 16 steps it cost 8 % of the run and every 64 steps 2 %
+/// (BENCHMARKS.md).
+pub const CHECK_EVERY: u64 = 64;
 
 /// Stability sums of one particle: `Σ k w` (1/s²) and `Σ c w` (1/s).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -159,6 +159,9 @@ impl DemSystem {
 
     /// Advance one time step (see the module doc).
     pub fn step(&mut self) -> Result<()> {
+        // whether the drift moved a particle beyond the neighbour list's
+        // bound, when it could tell (open space, a current list)
+        let mut moved_beyond_skin = None;
         if self.drift_pending {
             match &mut self.periodic {
                 Some(cell) => {
@@ -173,24 +176,32 @@ impl DemSystem {
                         &centre,
                     );
                 }
-                None => integrate::drift(&mut self.particles, self.dt),
+                None => {
+                    let n = self.particles.len();
+                    let watch = self.neighbours.displacement_watch(n);
+                    let moved =
+                        integrate::drift_watched(&mut self.particles, self.dt, watch.as_ref());
+                    moved_beyond_skin = watch.map(|_| moved);
+                }
             }
             self.move_walls();
             self.step += 1;
             self.time += self.dt;
         }
-        self.compute_forces()?;
+        self.compute_forces(moved_beyond_skin)?;
         self.update_servos();
-        integrate::kick(
+        let bounds = self.state_bounds();
+        let bad = integrate::kick_watched(
             &mut self.particles,
             self.gravity,
             self.background_damping,
             self.dt,
+            |x, v, w| bounds.is_bad(x, v, w),
         );
         self.drift_pending = true;
         self.update_energy_audit();
         self.account_boundary_work();
-        self.check_state()
+        self.check_state(bad)
     }
 
     /// [`step`](Self::step) for a caller that reads no pair result after
@@ -234,7 +245,7 @@ impl DemSystem {
     /// probe of a fixed configuration, `steps = 0`): accelerations from the
     /// force balance, velocities unchanged.
     pub fn evaluate_only(&mut self) -> Result<()> {
-        self.compute_forces()?;
+        self.compute_forces(None)?;
         let p = &mut self.particles;
         for i in 0..p.len() {
             if p.fixed[i] {
@@ -392,11 +403,15 @@ impl DemSystem {
         Ok(())
     }
 
-    /// All forces and torques of step n at the current positions.
-    fn compute_forces(&mut self) -> Result<()> {
+    /// All forces and torques of step n at the current positions;
+    /// `moved_beyond_skin` is the drift's answer to
+    /// `NeighbourList::needs_rebuild` when it had one.
+    fn compute_forces(&mut self, moved_beyond_skin: Option<bool>) -> Result<()> {
         self.refresh_periodic_neighbours()?;
         let p = &self.particles;
-        if self.periodic.is_none() && self.neighbours.needs_rebuild(&p.position) {
+        let rebuild = self.periodic.is_none()
+            && moved_beyond_skin.unwrap_or_else(|| self.neighbours.needs_rebuild(&p.position));
+        if rebuild {
             let old_i = std::mem::take(&mut self.neighbours.pair_i);
             let old_j = std::mem::take(&mut self.neighbours.pair_j);
             self.neighbours.build(&p.position, &p.radius);
@@ -522,6 +537,11 @@ impl DemSystem {
                     let sphere = p.is_sphere(i);
                     let mut mask = 0u64;
                     for (w, wall) in walls.iter().enumerate() {
+                        // (a wall neither near nor touched has no contact
+                        // to find or to clear)
+                        if (near | *touching) & wall_bit(w) == 0 {
+                            continue;
+                        }
                         let geometry = if sphere {
                             sphere_wall(p, i, wall)
                         } else {
@@ -623,45 +643,22 @@ impl DemSystem {
         )))
     }
 
-    /// NaN/Inf, particles outside the domain, energy blow-up.
-    fn check_state(&self) -> Result<()> {
+    /// What makes a particle's state bad (`check_state`): a NaN or Inf,
+    /// or a position outside the domain (not in a periodic cell, whose
+    /// positions are wrapped).
+    fn state_bounds(&self) -> StateBounds {
+        StateBounds {
+            lower: self.domain.0,
+            upper: self.domain.1,
+            bounded: self.periodic.is_none(),
+        }
+    }
+
+    /// NaN/Inf, particles outside the domain, energy blow-up. `bad` is the
+    /// first particle the kick found bad ([`StateBounds`]).
+    fn check_state(&self, bad: Option<usize>) -> Result<()> {
         let p = &self.particles;
         let (lower, upper) = self.domain;
-        // A periodic cell has no outside: positions are wrapped.
-        let bounded = self.periodic.is_none();
-        let is_bad = |x: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>| {
-            // A NaN or Inf in any component makes the sum non-finite.
-            let finite = (x.sum() + v.sum() + w.sum()).is_finite();
-            let inside = (x.x >= lower.x)
-                & (x.x <= upper.x)
-                & (x.y >= lower.y)
-                & (x.y <= upper.y)
-                & (x.z >= lower.z)
-                & (x.z <= upper.z);
-            !finite | (bounded & !inside)
-        };
-        // The first bad particle of each chunk (a plain loop without a
-        // branch per particle until one is found), then the first chunk's.
-        let bad = p
-            .position
-            .par_chunks(CHECK_CHUNK)
-            .zip(p.velocity.par_chunks(CHECK_CHUNK))
-            .zip(p.angular_velocity.par_chunks(CHECK_CHUNK))
-            .enumerate()
-            .filter_map(|(c, ((x, v), w))| {
-                let any = x
-                    .iter()
-                    .zip(v)
-                    .zip(w)
-                    .fold(false, |any, ((x, v), w)| any | is_bad(x, v, w));
-                if !any {
-                    return None;
-                }
-                (0..x.len())
-                    .find(|&k| is_bad(&x[k], &v[k], &w[k]))
-                    .map(|k| c * CHECK_CHUNK + k)
-            })
-            .min();
         if let Some(i) = bad {
             let x = p.position[i];
             let cause = if x.iter().chain(p.velocity[i].iter()).all(|c| c.is_finite()) {
@@ -799,8 +796,6 @@ impl DemSystem {
 
 /// Particles per parallel task of the force gather.
 const GATHER_CHUNK: usize = 1024;
-/// Particles per parallel task of the state check.
-const CHECK_CHUNK: usize = 4096;
 /// Particles per parallel task of the particle–wall loop.
 const WALL_CHUNK: usize = 1024;
 
@@ -927,6 +922,32 @@ pub struct GatherScratch {
 }
 
 /// The `wall_touching` masks of the slots in `results` (after a restart).
+/// The state check of every particle after the kick
+/// ([`DemSystem::check_state`]): the domain box (m) and whether it bounds.
+#[derive(Clone, Copy)]
+struct StateBounds {
+    lower: Vector3<f64>,
+    upper: Vector3<f64>,
+    bounded: bool,
+}
+
+impl StateBounds {
+    /// A NaN or Inf in x, v or ω (any component makes the sum non-finite),
+    /// or x outside the box.
+    #[inline]
+    fn is_bad(&self, x: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>) -> bool {
+        let (lower, upper) = (self.lower, self.upper);
+        let finite = (x.sum() + v.sum() + w.sum()).is_finite();
+        let inside = (x.x >= lower.x)
+            & (x.x <= upper.x)
+            & (x.y >= lower.y)
+            & (x.y <= upper.y)
+            & (x.z >= lower.z)
+            & (x.z <= upper.z);
+        !finite | (self.bounded & !inside)
+    }
+}
+
 fn touching_masks(results: &[PairResult], n: usize, n_walls: usize) -> Vec<u64> {
     (0..n)
         .map(|i| {
