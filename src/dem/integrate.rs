@@ -50,6 +50,7 @@
 //! of every particle holds at instant n to round-off (the stress identity
 //! De Saxcé = modified Nicotᵀ needs exactly this).
 
+use super::contact::body::{BodyConstants, ContactBody};
 use super::particles::{ParticleShape, Particles};
 use super::shape::rotated_diagonal;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -230,9 +231,37 @@ fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
 }
 
 /// The drift: positions and orientations to step n+1, in one pass over
-/// the particles (`x_{n+1} = x_n + Δt v_{n+1/2}`, [`turn`]).
+/// the particles.
 pub fn drift(particles: &mut Particles, dt: f64) {
-    drift_watched(particles, dt, None);
+    let Particles {
+        position,
+        velocity,
+        orientation,
+        angular_velocity,
+        ..
+    } = particles;
+    position
+        .par_chunks_mut(CHUNK)
+        .zip(orientation.par_chunks_mut(CHUNK))
+        .zip(velocity.par_chunks(CHUNK))
+        .zip(angular_velocity.par_chunks(CHUNK))
+        .for_each(|(((x, q), v), w)| drift_chunk(x, q, v, w, dt));
+}
+
+/// `x_{n+1} = x_n + Δt v_{n+1/2}` and `q_{n+1}` ([`turn`]) of a chunk of
+/// particles.
+#[inline]
+fn drift_chunk(
+    x: &mut [Vector3<f64>],
+    q: &mut [UnitQuaternion<f64>],
+    v: &[Vector3<f64>],
+    w: &[Vector3<f64>],
+    dt: f64,
+) {
+    for k in 0..x.len() {
+        x[k] += v[k] * dt;
+        turn(&mut q[k], &w[k], dt);
+    }
 }
 
 /// The neighbour list's displacement bound: the positions of its last
@@ -243,22 +272,39 @@ pub struct DisplacementWatch<'a> {
     pub limit_squared: f64,
 }
 
-/// [`drift`], and whether some particle has moved beyond the bound of
-/// `watch` from its reference position (false without a watch): the test
-/// `NeighbourList::needs_rebuild` makes, in the same pass while the new
-/// positions are at hand instead of a second pass over all of them.
+/// [`drift`], and in the same pass, while the new positions are at hand
+/// (instead of two more passes over all particles):
+/// * the pair loop's records `bodies` (resized to N) of the moved
+///   particles, what `contact::body::refresh_bodies` would write next;
+/// * whether some particle has moved beyond the bound of `watch` from its
+///   reference position (false without a watch): the test of
+///   `NeighbourList::needs_rebuild`.
 pub fn drift_watched(
     particles: &mut Particles,
     dt: f64,
     watch: Option<&DisplacementWatch>,
+    bodies: &mut Vec<ContactBody>,
 ) -> bool {
     let Particles {
         position,
         velocity,
         orientation,
         angular_velocity,
+        radius,
+        mass,
+        material,
+        shape,
+        fixed,
         ..
     } = particles;
+    let constants = BodyConstants {
+        radius,
+        mass,
+        material,
+        shape,
+        fixed,
+    };
+    bodies.resize(position.len(), ContactBody::default());
     let reference = watch.map_or(&[][..], |w| w.reference);
     let limit_squared = watch.map_or(f64::INFINITY, |w| w.limit_squared);
     position
@@ -266,13 +312,15 @@ pub fn drift_watched(
         .zip(orientation.par_chunks_mut(CHUNK))
         .zip(velocity.par_chunks(CHUNK))
         .zip(angular_velocity.par_chunks(CHUNK))
+        .zip(bodies.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(c, (((x, q), v), w))| {
-            let reference = reference.get(c * CHUNK..c * CHUNK + x.len()).unwrap_or(&[]);
-            for k in 0..x.len() {
-                x[k] += v[k] * dt;
-                turn(&mut q[k], &w[k], dt);
+        .map(|(c, ((((x, q), v), w), bodies))| {
+            let base = c * CHUNK;
+            drift_chunk(x, q, v, w, dt);
+            for (k, body) in bodies.iter_mut().enumerate() {
+                *body = constants.body(base + k, &x[k], &v[k], &w[k]);
             }
+            let reference = reference.get(base..base + x.len()).unwrap_or(&[]);
             // (a plain loop without a branch per particle)
             x.iter().zip(reference).fold(false, |moved, (x, x0)| {
                 moved | ((x - x0).norm_squared() > limit_squared)
@@ -379,6 +427,7 @@ mod rotation_tests {
 mod drift_tests {
     use super::*;
     use crate::dem::broadphase::NeighbourList;
+    use crate::dem::contact::body::refresh_bodies;
     use crate::dem::particles::ParticleSeed;
 
     /// 3,000 spheres on a line (three chunks of the drift), all at rest
@@ -403,7 +452,9 @@ mod drift_tests {
         p
     }
 
-    /// The watched drift moves everything as the plain one, and tells
+    /// The watched drift moves everything as the plain one, writes the
+    /// body records `refresh_bodies` would (Debug prints every bit of an
+    /// f64: the shortest round-trip form), and tells
     /// whether a particle has gone beyond half the skin from where the list
     /// was built exactly when `needs_rebuild` says so afterwards: the one
     /// moving particle of each chunk crosses the bound after the step its
@@ -417,11 +468,17 @@ mod drift_tests {
             let mut list = NeighbourList::new(skin);
             list.build(&watched.position, &watched.radius);
             let mut crossed_at = None;
+            let (mut bodies, mut refreshed) = (Vec::new(), Vec::new());
             for step in 1..=10 {
                 let watch = list.displacement_watch(watched.len());
-                let moved = drift_watched(&mut watched, dt, watch.as_ref());
+                let moved = drift_watched(&mut watched, dt, watch.as_ref(), &mut bodies);
                 drift(&mut plain, dt);
                 assert_eq!(moved, list.needs_rebuild(&watched.position), "step {step}");
+                refresh_bodies(&watched, &mut refreshed);
+                assert_eq!(bodies.len(), refreshed.len());
+                for (a, b) in bodies.iter().zip(&refreshed) {
+                    assert_eq!(format!("{a:?}"), format!("{b:?}"), "step {step}");
+                }
                 if moved && crossed_at.is_none() {
                     crossed_at = Some(step);
                 }
@@ -434,6 +491,6 @@ mod drift_tests {
         }
         // without a watch (no list yet) it cannot tell
         let mut p = line(0, speed);
-        assert!(!drift_watched(&mut p, 1.0, None));
+        assert!(!drift_watched(&mut p, 1.0, None, &mut Vec::new()));
     }
 }

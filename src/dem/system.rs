@@ -25,7 +25,7 @@ use super::boundary::near_walls::NearWalls;
 use super::boundary::periodic::PeriodicCell;
 use super::boundary::wall::{wall_bit, Wall, WallMotion};
 use super::broadphase::NeighbourList;
-use super::contact::body::ContactBody;
+use super::contact::body::{refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::{ContactEnergy, PairContacts, PairResult};
 use super::ellipsoid::{ellipsoid_plane_contact, EllipsoidPose};
@@ -159,9 +159,7 @@ impl DemSystem {
 
     /// Advance one time step (see the module doc).
     pub fn step(&mut self) -> Result<()> {
-        // whether the drift moved a particle beyond the neighbour list's
-        // bound, when it could tell (open space, a current list)
-        let mut moved_beyond_skin = None;
+        let mut drifted = Drifted::default();
         if self.drift_pending {
             match &mut self.periodic {
                 Some(cell) => {
@@ -179,16 +177,23 @@ impl DemSystem {
                 None => {
                     let n = self.particles.len();
                     let watch = self.neighbours.displacement_watch(n);
-                    let moved =
-                        integrate::drift_watched(&mut self.particles, self.dt, watch.as_ref());
-                    moved_beyond_skin = watch.map(|_| moved);
+                    let moved = integrate::drift_watched(
+                        &mut self.particles,
+                        self.dt,
+                        watch.as_ref(),
+                        &mut self.bodies,
+                    );
+                    drifted = Drifted {
+                        moved_beyond_skin: watch.map(|_| moved),
+                        bodies_current: true,
+                    };
                 }
             }
             self.move_walls();
             self.step += 1;
             self.time += self.dt;
         }
-        self.compute_forces(moved_beyond_skin)?;
+        self.compute_forces(drifted)?;
         self.update_servos();
         let bounds = self.state_bounds();
         let bad = integrate::kick_watched(
@@ -245,7 +250,7 @@ impl DemSystem {
     /// probe of a fixed configuration, `steps = 0`): accelerations from the
     /// force balance, velocities unchanged.
     pub fn evaluate_only(&mut self) -> Result<()> {
-        self.compute_forces(None)?;
+        self.compute_forces(Drifted::default())?;
         let p = &mut self.particles;
         for i in 0..p.len() {
             if p.fixed[i] {
@@ -403,14 +408,18 @@ impl DemSystem {
         Ok(())
     }
 
-    /// All forces and torques of step n at the current positions;
-    /// `moved_beyond_skin` is the drift's answer to
-    /// `NeighbourList::needs_rebuild` when it had one.
-    fn compute_forces(&mut self, moved_beyond_skin: Option<bool>) -> Result<()> {
+    /// All forces and torques of step n at the current positions, with
+    /// what the drift just before found out (`drifted`).
+    fn compute_forces(&mut self, drifted: Drifted) -> Result<()> {
         self.refresh_periodic_neighbours()?;
         let p = &self.particles;
         let rebuild = self.periodic.is_none()
-            && moved_beyond_skin.unwrap_or_else(|| self.neighbours.needs_rebuild(&p.position));
+            && drifted
+                .moved_beyond_skin
+                .unwrap_or_else(|| self.neighbours.needs_rebuild(&p.position));
+        if !drifted.bodies_current {
+            refresh_bodies(p, &mut self.bodies);
+        }
         if rebuild {
             let old_i = std::mem::take(&mut self.neighbours.pair_i);
             let old_j = std::mem::take(&mut self.neighbours.pair_j);
@@ -922,6 +931,18 @@ pub struct GatherScratch {
 }
 
 /// The `wall_touching` masks of the slots in `results` (after a restart).
+/// What the drift of a step found out for its force evaluation
+/// (`integrate::drift_watched`); nothing (`default`) when there was no
+/// drift or it could not tell.
+#[derive(Clone, Copy, Default)]
+struct Drifted {
+    /// Some particle moved beyond the neighbour list's bound, when the
+    /// drift could tell (open space, a current list).
+    moved_beyond_skin: Option<bool>,
+    /// The drift wrote the pair loop's body records.
+    bodies_current: bool,
+}
+
 /// The state check of every particle after the kick
 /// ([`DemSystem::check_state`]): the domain box (m) and whether it bounds.
 #[derive(Clone, Copy)]

@@ -5,9 +5,11 @@
 //! spin, mass and flags of *both* bodies: from the arrays that is eight
 //! scattered loads per body, each its own cache line once N outgrows the
 //! cache. [`ContactBody`] packs them (96 bytes, position and radius in the
-//! first 32, which is all a pair that does not touch reads); the records are
-//! refreshed from the arrays once per force evaluation, a streaming pass
-//! over the particles.
+//! first 32, which is all a pair that does not touch reads). The drift of a
+//! step writes them in its pass over the particles, as it moves them
+//! (`integrate::drift_watched`); a force evaluation without a drift before
+//! it (the first, a periodic cell's) refreshes them from the arrays
+//! ([`refresh_bodies`]).
 
 use super::super::particles::{ParticleShape, Particles};
 use nalgebra::Vector3;
@@ -38,9 +40,54 @@ pub struct ContactBody {
 /// Particles per parallel task of the refresh.
 const REFRESH_CHUNK: usize = 4096;
 
+/// What of a particle does not change in a step: its fields of the record.
+#[derive(Clone, Copy)]
+pub struct BodyConstants<'p> {
+    pub radius: &'p [f64],
+    pub mass: &'p [f64],
+    pub material: &'p [usize],
+    pub shape: &'p [ParticleShape],
+    pub fixed: &'p [bool],
+}
+
+impl<'p> BodyConstants<'p> {
+    pub fn of(p: &'p Particles) -> Self {
+        BodyConstants {
+            radius: &p.radius,
+            mass: &p.mass,
+            material: &p.material,
+            shape: &p.shape,
+            fixed: &p.fixed,
+        }
+    }
+
+    /// The record of particle i at position x, velocity v and angular
+    /// velocity ω.
+    #[inline]
+    pub fn body(
+        &self,
+        i: usize,
+        x: &Vector3<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+    ) -> ContactBody {
+        ContactBody {
+            position: *x,
+            radius: self.radius[i],
+            velocity: *v,
+            mass: self.mass[i],
+            angular_velocity: *w,
+            material: self.material[i] as u32,
+            sphere: self.shape[i] == ParticleShape::Sphere,
+            fixed: self.fixed[i],
+        }
+    }
+}
+
 /// Refresh `bodies` (resized to N once) from the particle arrays.
 pub fn refresh_bodies(particles: &Particles, bodies: &mut Vec<ContactBody>) {
     let p = particles;
+    let constants = BodyConstants::of(p);
     bodies.resize(p.len(), ContactBody::default());
     bodies
         .par_chunks_mut(REFRESH_CHUNK)
@@ -48,16 +95,7 @@ pub fn refresh_bodies(particles: &Particles, bodies: &mut Vec<ContactBody>) {
         .for_each(|(c, chunk)| {
             for (offset, body) in chunk.iter_mut().enumerate() {
                 let i = c * REFRESH_CHUNK + offset;
-                *body = ContactBody {
-                    position: p.position[i],
-                    radius: p.radius[i],
-                    velocity: p.velocity[i],
-                    mass: p.mass[i],
-                    angular_velocity: p.angular_velocity[i],
-                    material: p.material[i] as u32,
-                    sphere: p.shape[i] == ParticleShape::Sphere,
-                    fixed: p.fixed[i],
-                };
+                *body = constants.body(i, &p.position[i], &p.velocity[i], &p.angular_velocity[i]);
             }
         });
 }

@@ -24,7 +24,6 @@
 
 use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX_OVERLAP_RATIO};
 use crate::dem::boundary::wall::wall_bit;
-use crate::dem::contact::body::refresh_bodies;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
 use crate::dem::pair_loop::{safe_overlap, CrossContact, PairFailure, PairSlots, PAIR_CHUNK};
 use crate::error::{FexdemError, Result};
@@ -38,10 +37,9 @@ use rayon::prelude::*;
 const MIN_BLOCK_PAIRS: usize = 4096;
 
 impl DemSystem {
-    /// Bodies, slot arrays and the overlap guard's threshold for the pair
-    /// loop of this evaluation.
+    /// Slot arrays and the overlap guard's threshold for the pair loop of
+    /// this evaluation (the bodies are current: `compute_forces`).
     fn prepare_pairs(&mut self) {
-        refresh_bodies(&self.particles, &mut self.bodies);
         self.contacts.results_stale = false;
         let pairs = self.contacts.history.len();
         if self.contacts.warm_normal.len() != pairs {
