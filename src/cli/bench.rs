@@ -188,10 +188,12 @@ fn time_steps(system: &mut DemSystem, steps: u64) -> Result<Timing> {
     system.reset_motion();
     let threads = rayon::current_num_threads();
     let start = Instant::now();
-    // (the bench reads no contact result, only the touching flags)
-    for _ in 0..steps {
-        system.step_without_pair_results()?;
-    }
+    // (the bench reads no contact result, only the touching flags; on
+    // several threads the others wait busily between the step's parallel
+    // phases instead of falling asleep: `dem::workers`)
+    crate::dem::workers::keep_awake(|| {
+        (0..steps).try_for_each(|_| system.step_without_pair_results())
+    })?;
     let wall_s = start.elapsed().as_secs_f64();
     let n = system.particles.len();
     Ok(Timing {

@@ -20,3 +20,4 @@ pub mod snapshot;
 pub mod stability;
 pub mod system;
 pub mod timestep;
+pub mod workers;
