@@ -113,20 +113,23 @@ fn normal_mobility(system: &DemSystem, i: usize, arm: &Vector3<f64>, normal: &Ve
 /// Stability sums of every particle from this step's contact results
 /// (fixed particles get zero).
 pub fn stability_sums(system: &DemSystem) -> Vec<StabilitySums> {
-    let n = system.particles.len();
-    let reindexed;
-    let neighbours = if system.neighbours.is_indexed(n) {
-        &system.neighbours
-    } else {
-        let mut list = system.neighbours.clone();
-        list.index_by_particle(n);
-        reindexed = list;
-        &reindexed
-    };
-    (0..n)
+    let neighbours = indexed(system);
+    (0..system.particles.len())
         .into_par_iter()
-        .map(|m| particle_sums(system, neighbours, m))
+        .map(|m| particle_sums(system, &neighbours, m))
         .collect()
+}
+
+/// The system's neighbour list indexed by particle (a copy only when it is
+/// not, after a restart).
+fn indexed(system: &DemSystem) -> std::borrow::Cow<'_, NeighbourList> {
+    let n = system.particles.len();
+    if system.neighbours.is_indexed(n) {
+        return std::borrow::Cow::Borrowed(&system.neighbours);
+    }
+    let mut list = system.neighbours.clone();
+    list.index_by_particle(n);
+    std::borrow::Cow::Owned(list)
 }
 
 /// The sums of particle m, its contacts taken in list order (pairs where
@@ -194,11 +197,16 @@ pub fn check_particle_stability(system: &DemSystem) -> Result<()> {
         return Ok(());
     }
     let dt = system.dt;
-    let worst = stability_sums(system)
-        .into_iter()
-        .enumerate()
-        .map(|(i, s)| (i, s, s.measure(dt)))
-        .max_by(|a, b| a.2.total_cmp(&b.2));
+    let neighbours = indexed(system);
+    // The largest measure, the last particle of a tie (`Iterator::max_by`),
+    // without a vector of all sums.
+    let worst = (0..system.particles.len())
+        .into_par_iter()
+        .map(|i| {
+            let s = particle_sums(system, &neighbours, i);
+            (i, s, s.measure(dt))
+        })
+        .reduce_with(|a, b| if b.2.total_cmp(&a.2).is_ge() { b } else { a });
     match worst {
         Some((i, s, measure)) if measure > PARTICLE_STABILITY_LIMIT => {
             Err(FexdemError::Simulation(format!(

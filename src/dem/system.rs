@@ -925,12 +925,13 @@ pub struct GatherScratch {
     /// The particle blocks of the scattered pair loop and what they were
     /// made for: (list builds, blocks, pairs).
     blocks: ((u64, usize, usize), Vec<usize>),
+    /// The pairs between those blocks.
+    cross: gather::CrossPairs,
     /// The step under way was asked for without pair results
     /// ([`DemSystem::step_without_pair_results`]).
     skip_pair_results: bool,
 }
 
-/// The `wall_touching` masks of the slots in `results` (after a restart).
 /// What the drift of a step found out for its force evaluation
 /// (`integrate::drift_watched`); nothing (`default`) when there was no
 /// drift or it could not tell.
@@ -969,6 +970,7 @@ impl StateBounds {
     }
 }
 
+/// The `wall_touching` masks of the slots in `results` (after a restart).
 fn touching_masks(results: &[PairResult], n: usize, n_walls: usize) -> Vec<u64> {
     (0..n)
         .map(|i| {

@@ -25,7 +25,9 @@
 use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX_OVERLAP_RATIO};
 use crate::dem::boundary::wall::wall_bit;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
-use crate::dem::pair_loop::{safe_overlap, CrossContact, PairFailure, PairSlots, PAIR_CHUNK};
+use crate::dem::pair_loop::{
+    safe_overlap, CrossContact, PairFailure, PairLoop, PairSlots, PAIR_CHUNK,
+};
 use crate::error::{FexdemError, Result};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -175,9 +177,14 @@ impl DemSystem {
         self.prepare_pairs();
         self.wall_forces();
         self.prepare_gather();
-        let blocks = self.particle_blocks(rayon::current_num_threads());
+        self.update_particle_blocks(rayon::current_num_threads());
         let failure = self.with_force_buffers(|system, contacts, (force, torque), scratch| {
-            system.scatter_pairs_onto_particles(&blocks, contacts, (force, torque), scratch)
+            // (taken out of the scratch for the loop, put back: no copy)
+            let blocks = std::mem::take(&mut scratch.blocks.1);
+            let failure =
+                system.scatter_pairs_onto_particles(&blocks, contacts, (force, torque), scratch);
+            scratch.blocks.1 = blocks;
+            failure
         });
         self.pair_failure(failure)?;
         self.finish_gather()
@@ -194,65 +201,27 @@ impl DemSystem {
     ) -> Option<PairFailure> {
         let threads = blocks.len() - 1;
         let pair_loop = self.pair_loop(scratch.safe_overlap);
-        let first_pair = |m: usize| self.neighbours.first_pair(m);
-        let pair_ranges: Vec<_> = blocks
-            .windows(2)
-            .map(|b| first_pair(b[0])..first_pair(b[1]))
-            .collect();
         scratch.pairs.clear();
-        scratch
-            .pairs
-            .resize(threads + pair_ranges.len(), GatherSummary::default());
+        scratch.pairs.resize(2 * threads, GatherSummary::default());
         let (cross_summaries, block_summaries) = scratch.pairs.split_at_mut(threads);
-        let cross = self.cross_pairs(blocks, contacts, &pair_loop, cross_summaries);
-        let mut block_slots = Vec::with_capacity(pair_ranges.len());
-        let mut rest = contacts.all_slots();
-        let mut particle_slices = Vec::with_capacity(pair_ranges.len());
-        let (mut force_rest, mut torque_rest) = (&mut force[..], &mut torque[..]);
-        for (range, b) in pair_ranges.iter().zip(blocks.windows(2)) {
-            let (slots, after) = rest.split_at(range.len());
-            block_slots.push(slots);
-            rest = after;
-            let (f, f_after) = force_rest.split_at_mut(b[1] - b[0]);
-            let (t, t_after) = torque_rest.split_at_mut(b[1] - b[0]);
-            particle_slices.push((f, t));
-            (force_rest, torque_rest) = (f_after, t_after);
-        }
-        let failure = block_slots
-            .into_par_iter()
-            .zip(particle_slices)
-            .zip(block_summaries.par_iter_mut())
-            .enumerate()
-            .filter_map(|(b, ((mut slots, (force, torque)), summary))| {
-                let particles = blocks[b]..blocks[b + 1];
-                let inside = |m: u32| particles.contains(&(m as usize));
-                force.fill(Vector3::zeros());
-                torque.fill(Vector3::zeros());
-                for c in cross.iter().filter(|c| inside(c.j)) {
-                    let j = c.j as usize - particles.start;
-                    force[j] -= c.force;
-                    torque[j] += c.torque_j;
-                }
-                let range = pair_ranges[b].clone();
-                for start in (range.start..range.end).step_by(PAIR_CHUNK) {
-                    let end = (start + PAIR_CHUNK).min(range.end);
-                    let part = slots.part(start - range.start..end - range.start);
-                    let sums = (&mut force[..], &mut torque[..]);
-                    let block = particles.clone();
-                    if let Some(failure) =
-                        pair_loop.scatter_chunk(start, part, sums, block, summary)
-                    {
-                        return Some(failure);
-                    }
-                }
-                for c in cross.iter().filter(|c| inside(c.i)) {
-                    let i = c.i as usize - particles.start;
-                    force[i] += c.force;
-                    torque[i] += c.torque_i;
-                }
-                None
-            })
-            .min_by_key(|failure| failure.0);
+        self.cross_pairs(
+            blocks,
+            contacts,
+            &pair_loop,
+            cross_summaries,
+            &mut scratch.cross,
+        );
+        let blocks_of = BlockWork {
+            system: self,
+            pair_loop: &pair_loop,
+            cross: &scratch.cross.found[..threads],
+        };
+        let failure = blocks_of.scatter(
+            blocks,
+            contacts.all_slots(),
+            (force, torque),
+            block_summaries,
+        );
         if !self.walls.is_empty() {
             self.walls_onto_particles((force, torque), scratch);
         }
@@ -262,21 +231,28 @@ impl DemSystem {
 
     /// The pairs whose second body lies in a later block than the first
     /// (bounds `blocks`), evaluated in parallel in equal shares
-    /// ([`PairLoop::cross_pairs`]); the touching ones in list order.
+    /// ([`PairLoop::cross_pairs`]); the touching ones in list order, share
+    /// after share, in `cross.found`.
     ///
     /// [`PairLoop::cross_pairs`]: crate::dem::pair_loop::PairLoop::cross_pairs
     fn cross_pairs(
         &self,
         blocks: &[usize],
         contacts: &mut PairContacts,
-        pair_loop: &crate::dem::pair_loop::PairLoop<'_>,
+        pair_loop: &PairLoop<'_>,
         summaries: &mut [GatherSummary],
-    ) -> Vec<CrossContact> {
+        cross: &mut CrossPairs,
+    ) {
         let neighbours = &self.neighbours;
-        let mut reaching = Vec::new();
+        let shares = summaries.len();
+        cross
+            .found
+            .resize_with(shares.max(cross.found.len()), Vec::new);
+        cross.found.iter_mut().for_each(Vec::clear);
+        let reaching = &mut cross.reaching;
+        reaching.clear();
         // (no pair of the last block reaches beyond it)
-        let windows = blocks.len() - 1;
-        for b in blocks.windows(2).take(windows - 1) {
+        for b in blocks.windows(2).take(shares - 1) {
             let range = neighbours.first_pair(b[0])..neighbours.first_pair(b[1]);
             let pair_j = &neighbours.pair_j[range.clone()];
             let end = b[1] as u32;
@@ -287,44 +263,30 @@ impl DemSystem {
             );
         }
         if reaching.is_empty() {
-            return Vec::new();
+            return;
         }
         // Equal shares of the reaching pairs, each over its own stretch of
-        // the list's slots.
-        let share = reaching.len().div_ceil(summaries.len());
-        let shares: Vec<&[u32]> = reaching.chunks(share).collect();
-        let mut slots = Vec::with_capacity(shares.len());
-        let mut rest = contacts.all_slots();
-        let mut taken = 0;
-        for (s, part) in shares.iter().enumerate() {
-            let end = match shares.get(s + 1) {
-                Some(next) => next[0] as usize,
-                None => rest.history.len() + taken,
-            };
-            let (mine, after) = rest.split_at(end - taken);
-            slots.push((taken, mine, *part));
-            rest = after;
-            taken = end;
-        }
-        let found: Vec<Vec<CrossContact>> = slots
-            .into_par_iter()
-            .zip(summaries.par_iter_mut())
-            .map(|((base, mut slots, part), summary)| {
-                let mut out = Vec::with_capacity(part.len());
-                pair_loop.cross_pairs(base, part, &mut slots, summary, &mut out);
-                out
-            })
-            .collect();
-        found.concat()
+        // the list's slots (from its first pair on).
+        let share = reaching.len().div_ceil(shares);
+        evaluate_cross_shares(
+            pair_loop,
+            reaching,
+            share,
+            (0, contacts.all_slots()),
+            summaries,
+            &mut cross.found[..shares],
+        );
     }
 
-    /// The first particle of each of at most `blocks` blocks of particles of about
-    /// the same cost — a listed pair counts one, a touching pair three
-    /// more (the law in the lanes) — and the number of particles last
-    /// (`blocks + 1` ascending bounds; needs the index by particle). Kept
-    /// while the list and the thread count stay (the touching pairs of
-    /// the step of the build are a good enough weight until the next).
-    fn particle_blocks(&mut self, blocks: usize) -> Vec<usize> {
+    /// Make the particle blocks of the scattered pair loop current
+    /// (`gather_scratch.blocks`): the first particle of each of at most
+    /// `blocks` blocks of particles of about the same cost — a listed pair
+    /// counts one, a touching pair three more (the law in the lanes) — and
+    /// the number of particles last (`blocks + 1` ascending bounds; needs
+    /// the index by particle). Kept while the list and the thread count
+    /// stay (the touching pairs of the step of the build are a good enough
+    /// weight until the next).
+    fn update_particle_blocks(&mut self, blocks: usize) {
         // (ellipsoid pairs are not taken between blocks; a small system,
         // such as an RVE evaluated beside others, is one block)
         let large = self.neighbours.len() >= 2 * MIN_BLOCK_PAIRS;
@@ -335,7 +297,7 @@ impl DemSystem {
         };
         let key = (self.neighbours.builds, blocks, self.neighbours.len());
         if self.gather_scratch.blocks.0 == key {
-            return self.gather_scratch.blocks.1.clone();
+            return;
         }
         let n = self.particles.len();
         let touching = &self.contacts.touching;
@@ -352,8 +314,7 @@ impl DemSystem {
             bounds.push(m);
         }
         bounds.push(n);
-        self.gather_scratch.blocks = (key, bounds.clone());
-        bounds
+        self.gather_scratch.blocks = (key, bounds);
     }
 
     /// After the scattered pair loop: each particle's wall contacts added
@@ -595,4 +556,161 @@ fn for_each_gather_chunk(
         .for_each(|(c, (((force, torque), summary), wall_sums))| {
             body(c, (force, torque), (summary, wall_sums))
         });
+}
+
+/// The reused buffers of the pairs between blocks of the scattered pair
+/// loop (no allocation per step once they have grown).
+#[derive(Clone, Default, Debug)]
+pub(super) struct CrossPairs {
+    /// List indices of the pairs reaching a later block, ascending.
+    reaching: Vec<u32>,
+    /// The touching ones' results, one list per share, in list order.
+    found: Vec<Vec<CrossContact>>,
+}
+
+/// Evaluate the pairs `reaching` (list indices, ascending) in shares of
+/// `share` pairs, in parallel: halves by `rayon::join` down to one share,
+/// each on the slots from its first pair on (`slots` starting at list index
+/// `base`), its summary and its output list.
+fn evaluate_cross_shares(
+    pair_loop: &PairLoop<'_>,
+    reaching: &[u32],
+    share: usize,
+    (base, mut slots): (usize, PairSlots<'_>),
+    summaries: &mut [GatherSummary],
+    found: &mut [Vec<CrossContact>],
+) {
+    let shares = reaching.len().div_ceil(share).min(summaries.len());
+    if shares <= 1 {
+        if let (Some(summary), Some(out)) = (summaries.first_mut(), found.first_mut()) {
+            pair_loop.cross_pairs(base, reaching, &mut slots, summary, out);
+        }
+        return;
+    }
+    let left = shares / 2;
+    let (reaching_left, reaching_right) = reaching.split_at(left * share);
+    let right_base = reaching_right[0] as usize;
+    let (slots_left, slots_right) = slots.split_at(right_base - base);
+    let (summaries_left, summaries_right) = summaries.split_at_mut(left);
+    let (found_left, found_right) = found.split_at_mut(left);
+    rayon::join(
+        || {
+            let left = (base, slots_left);
+            evaluate_cross_shares(
+                pair_loop,
+                reaching_left,
+                share,
+                left,
+                summaries_left,
+                found_left,
+            )
+        },
+        || {
+            let right = (right_base, slots_right);
+            evaluate_cross_shares(
+                pair_loop,
+                reaching_right,
+                share,
+                right,
+                summaries_right,
+                found_right,
+            )
+        },
+    );
+}
+
+/// What every block of the scattered pair loop reads: the system, the pair
+/// loop and the cross pairs found (in list order, share after share).
+struct BlockWork<'a> {
+    system: &'a DemSystem,
+    pair_loop: &'a PairLoop<'a>,
+    cross: &'a [Vec<CrossContact>],
+}
+
+impl BlockWork<'_> {
+    /// The blocks with bounds `blocks` (particles), on their pairs' slots
+    /// (`slots` from the first pair of `blocks[0]` on), their particles'
+    /// sums and one summary each: halves by `rayon::join` down to one
+    /// block ([`Self::block`]); the failure at the lowest list index.
+    fn scatter(
+        &self,
+        blocks: &[usize],
+        slots: PairSlots<'_>,
+        (force, torque): ChunkSlices<'_>,
+        summaries: &mut [GatherSummary],
+    ) -> Option<PairFailure> {
+        if blocks.len() <= 2 {
+            return self.block(
+                blocks[0]..blocks[1],
+                slots,
+                (force, torque),
+                &mut summaries[0],
+            );
+        }
+        let left = (blocks.len() - 1) / 2;
+        let first_pair = |m: usize| self.system.neighbours.first_pair(m);
+        let middle = blocks[left];
+        let (slots_left, slots_right) = slots.split_at(first_pair(middle) - first_pair(blocks[0]));
+        let (force_left, force_right) = force.split_at_mut(middle - blocks[0]);
+        let (torque_left, torque_right) = torque.split_at_mut(middle - blocks[0]);
+        let (summaries_left, summaries_right) = summaries.split_at_mut(left);
+        let (a, b) = rayon::join(
+            || {
+                self.scatter(
+                    &blocks[..=left],
+                    slots_left,
+                    (force_left, torque_left),
+                    summaries_left,
+                )
+            },
+            || {
+                let sums = (force_right, torque_right);
+                self.scatter(&blocks[left..], slots_right, sums, summaries_right)
+            },
+        );
+        // (the left half's pairs come first in the list)
+        a.or(b)
+    }
+
+    /// One block, its particles `particles` (sums `force`, `torque` from
+    /// its first particle on): the earlier blocks' cross pairs onto their
+    /// second bodies, its own pairs in list order, its cross pairs onto
+    /// their first bodies (`forces_scattered`).
+    fn block(
+        &self,
+        particles: std::ops::Range<usize>,
+        mut slots: PairSlots<'_>,
+        (force, torque): ChunkSlices<'_>,
+        summary: &mut GatherSummary,
+    ) -> Option<PairFailure> {
+        let inside = |m: u32| particles.contains(&(m as usize));
+        let cross = || self.cross.iter().flatten();
+        force.fill(Vector3::zeros());
+        torque.fill(Vector3::zeros());
+        for c in cross().filter(|c| inside(c.j)) {
+            let j = c.j as usize - particles.start;
+            force[j] -= c.force;
+            torque[j] += c.torque_j;
+        }
+        let neighbours = &self.system.neighbours;
+        let range = neighbours.first_pair(particles.start)..neighbours.first_pair(particles.end);
+        for start in (range.start..range.end).step_by(PAIR_CHUNK) {
+            let end = (start + PAIR_CHUNK).min(range.end);
+            let part = slots.part(start - range.start..end - range.start);
+            let sums = (&mut force[..], &mut torque[..]);
+            let block = particles.clone();
+            if let Some(failure) = self
+                .pair_loop
+                .scatter_chunk(start, part, sums, block, summary)
+            {
+                return Some(failure);
+            }
+        }
+        for c in cross().filter(|c| inside(c.i)) {
+            let i = c.i as usize - particles.start;
+            force[i] += c.force;
+            torque[i] += c.torque_i;
+        }
+        None
+    }
 }
