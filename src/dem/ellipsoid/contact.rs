@@ -363,6 +363,7 @@ pub fn ellipsoid_contact(
 /// [`ellipsoid_contact`] warm started from the normal while touching, bit
 /// for bit; only the work differs. `cache` is updated: the new normal, a
 /// separating axis, or zero.
+#[inline]
 pub fn cached_contact(
     a: &EllipsoidPose,
     b: &EllipsoidPose,
@@ -420,7 +421,10 @@ fn centre_line(a: &EllipsoidPose, d: &Vector3<f64>, dist2: f64) -> Vector3<f64> 
 
 /// Newton from the warm start, then from the cold start, given the centre
 /// line and the overlap along it. Returns the result and, when apart, the
-/// separating axis that proved it (if Newton found one).
+/// separating axis that proved it (if Newton found one). Inlined into
+/// [`cached_contact`], so that the result is built in place rather than
+/// copied out (its memmove was 3 % of an ellipsoid step).
+#[inline]
 fn resolve(
     a: &EllipsoidPose,
     b: &EllipsoidPose,
@@ -498,6 +502,7 @@ fn cold_start(
 }
 
 /// Assemble the contact from the converged support points and radii.
+#[inline]
 fn finish(
     a: &EllipsoidPose,
     b: &EllipsoidPose,
