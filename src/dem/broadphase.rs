@@ -86,14 +86,13 @@ impl NeighbourList {
     /// True when some particle has moved more than half the skin since the
     /// last build (or the list was never built).
     pub fn needs_rebuild(&self, position: &[Vector3<f64>]) -> bool {
-        if self.reference_position.len() != position.len() || self.reference_cell.is_some() {
+        let Some(watch) = self.displacement_watch(position.len()) else {
             return true;
-        }
-        let limit = 0.25 * self.skin * self.skin;
+        };
         position
             .par_iter()
-            .zip(self.reference_position.par_iter())
-            .any(|(x, x0)| (x - x0).norm_squared() > limit)
+            .zip(watch.reference.par_iter())
+            .any(|(x, x0)| (x - x0).norm_squared() > watch.limit_squared)
     }
 
     /// The bound [`Self::needs_rebuild`] tests, for a drift of `n`

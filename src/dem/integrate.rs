@@ -66,15 +66,10 @@ const FIXED_POINT_TOLERANCE: f64 = 1e-14;
 const FIXED_POINT_ITERATIONS: usize = 30;
 
 /// The kick: half-step velocities from the forces of step n (eq. 29), and
-/// the accelerations of step n.
-pub fn kick(particles: &mut Particles, gravity: Vector3<f64>, alpha: f64, dt: f64) {
-    kick_watched(particles, gravity, alpha, dt, |_, _, _| false);
-}
-
-/// [`kick`], and the first particle (lowest index) whose position and new
-/// velocities `is_bad(x, v, ω)` flags — the state check of the step, made
-/// in the same pass while the velocities are at hand instead of a second
-/// pass over all of them.
+/// the accelerations of step n; and the first particle (lowest index) whose
+/// position and new velocities `is_bad(x, v, ω)` flags — the state check of
+/// the step, made in the same pass while the velocities are at hand instead
+/// of a second pass over all of them.
 pub fn kick_watched(
     particles: &mut Particles,
     gravity: Vector3<f64>,

@@ -159,7 +159,7 @@ impl DemSystem {
     /// result slots keep older values (`PairContacts::results_stale`).
     ///
     /// The particles are split into one block per thread, contiguous in
-    /// index, of about the same cost ([`particle_blocks`]; a pair belongs
+    /// index, of about the same cost ([`update_particle_blocks`]; a pair belongs
     /// to the block of its first body). First, in parallel, each block evaluates
     /// its pairs that reach a later block (few: the list is in the
     /// particles' spatial order). Then, in parallel, each block sums onto
@@ -172,7 +172,7 @@ impl DemSystem {
     /// same bits for any number of blocks, one thread or many.
     ///
     /// [`PairLoop::scatter_chunk`]: crate::dem::pair_loop::PairLoop::scatter_chunk
-    /// [`particle_blocks`]: Self::particle_blocks
+    /// [`update_particle_blocks`]: Self::update_particle_blocks
     pub(super) fn forces_scattered(&mut self) -> Result<()> {
         self.prepare_pairs();
         self.wall_forces();
