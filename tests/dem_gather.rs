@@ -310,8 +310,8 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
 
 /// Run `s` for `steps` steps, each with or without pair results (`skip`),
 /// then one ordinary step; the bits of the state and of that step's forces
-/// (particles' motion, forces, torques, tangential springs, wall forces,
-/// contact forces), how many steps skipped the results, and the touching
+/// (particles' motion, forces, torques, accelerations, tangential springs,
+/// wall forces, contact forces), how many steps skipped the results, and the touching
 /// pairs at the end.
 fn steps_then_bits(mut s: DemSystem, steps: usize, skip: bool) -> (Vec<u64>, usize, usize) {
     let mut skipped = 0;
@@ -332,6 +332,8 @@ fn steps_then_bits(mut s: DemSystem, steps: usize, skip: bool) -> (Vec<u64>, usi
         .chain(&p.angular_velocity)
         .chain(&p.force)
         .chain(&p.torque)
+        .chain(&p.acceleration)
+        .chain(&p.angular_acceleration)
         .chain(&s.contacts.history);
     let walls: Vec<Vector3<f64>> = s.walls.iter().map(|w| w.force).collect();
     let contact_forces = s.contacts.results().iter().map(|r| &r.force);
@@ -419,6 +421,40 @@ fn pair_results_after_a_step_without_them_are_refused() {
             s.step_without_pair_results().unwrap();
         }
         let _ = s.contacts.results();
+    });
+}
+
+/// Such a step leaves the accelerations unwritten (nobody reads the state
+/// at the force instant after it); reading the synchronous velocities then
+/// is a programming error too, and says so, while the stored half-step
+/// velocities stay readable.
+#[test]
+#[should_panic(expected = "accelerations read after a step without pair results")]
+fn velocities_at_the_force_instant_after_a_step_without_pair_results_are_refused() {
+    on_threads(1, || {
+        let mut s = packed_box();
+        s.energy.disabled = true;
+        for _ in 0..3 {
+            s.step_without_pair_results().unwrap();
+        }
+        assert!(s.accelerations_stale);
+        assert!(s.kinetic_energy() > 0.0);
+        let _ = s.velocity_now(0);
+    });
+}
+
+/// With the energy audit on, a step without pair results still writes the
+/// accelerations (the audit reads the velocities at the force instant).
+#[test]
+fn the_energy_audit_keeps_the_accelerations_current() {
+    on_threads(1, || {
+        let mut s = packed_box();
+        assert!(!s.energy.disabled);
+        for _ in 0..3 {
+            s.step_without_pair_results().unwrap();
+        }
+        assert!(!s.accelerations_stale);
+        let _ = s.velocity_now(0);
     });
 }
 

@@ -154,8 +154,8 @@ fn sphere_limit_is_exact() {
         assert!((c.point - exact_point).norm() < 1e-12);
         let exact_r = ra * rb / (ra + rb);
         assert!((c.radius_effective - exact_r).abs() < 1e-12 * exact_r);
-        assert!((c.relative_curvatures[0] - 1.0 / exact_r).abs() < 1e-9 / exact_r);
-        assert!((c.relative_curvatures[1] - 1.0 / exact_r).abs() < 1e-9 / exact_r);
+        assert!((c.relative_curvatures()[0] - 1.0 / exact_r).abs() < 1e-9 / exact_r);
+        assert!((c.relative_curvatures()[1] - 1.0 / exact_r).abs() < 1e-9 / exact_r);
     }
 }
 
@@ -191,8 +191,8 @@ fn axis_aligned_pairs_are_exact() {
                 let kl = sa[axis] / sa[l].powi(2) + sb[axis] / sb[l].powi(2);
                 let r_exact = 1.0 / (kj * kl).sqrt();
                 assert!((c.radius_effective - r_exact).abs() < 1e-12 * r_exact);
-                assert!((c.relative_curvatures[0] - kj.max(kl)).abs() < 1e-9 * kj.max(kl));
-                assert!((c.relative_curvatures[1] - kj.min(kl)).abs() < 1e-9 * kj.max(kl));
+                assert!((c.relative_curvatures()[0] - kj.max(kl)).abs() < 1e-9 * kj.max(kl));
+                assert!((c.relative_curvatures()[1] - kj.min(kl)).abs() < 1e-9 * kj.max(kl));
                 let mut p = xa;
                 p[axis] += sa[axis] - delta / 2.0;
                 assert!((c.point - p).norm() < 1e-12);

@@ -65,16 +65,18 @@ const FIXED_POINT_TOLERANCE: f64 = 1e-14;
 /// small, where the time step is far too large anyway).
 const FIXED_POINT_ITERATIONS: usize = 30;
 
-/// The kick: half-step velocities from the forces of step n (eq. 29), and
-/// the accelerations of step n; and the first particle (lowest index) whose
-/// position and new velocities `is_bad(x, v, ω)` flags — the state check of
-/// the step, made in the same pass while the velocities are at hand instead
-/// of a second pass over all of them.
+/// The kick: half-step velocities from the forces of step n (eq. 29) with
+/// gravity g (m/s²), background damping α (1/s) and time step Δt (s), and,
+/// when `accelerations`, the accelerations of step n (else they are left
+/// as they were: only the state at the force instant needs them); and the
+/// first particle (lowest index) whose position and new velocities
+/// `is_bad(x, v, ω)` flags — the state check of the step, made in the same
+/// pass while the velocities are at hand instead of a second pass over all
+/// of them.
 pub fn kick_watched(
     particles: &mut Particles,
-    gravity: Vector3<f64>,
-    alpha: f64,
-    dt: f64,
+    (gravity, alpha, dt): (Vector3<f64>, f64, f64),
+    accelerations: bool,
     is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
 ) -> Option<usize> {
     let decay = (1.0 - 0.5 * alpha * dt) / (1.0 + 0.5 * alpha * dt);
@@ -108,23 +110,31 @@ pub fn kick_watched(
             for k in 0..v.len() {
                 let i = base + k;
                 if fixed[i] {
-                    a[k] = Vector3::zeros();
-                    alpha_dot[k] = Vector3::zeros();
+                    if accelerations {
+                        a[k] = Vector3::zeros();
+                        alpha_dot[k] = Vector3::zeros();
+                    }
                     continue;
                 }
                 let v_new = v[k] * decay + (force[i] * (1.0 / mass[i]) + gravity) * gain;
-                a[k] = (v_new - v[k]) * inv_dt;
+                if accelerations {
+                    a[k] = (v_new - v[k]) * inv_dt;
+                }
                 v[k] = v_new;
                 match shape[i] {
                     ParticleShape::Sphere => {
                         let w_new = w[k] * decay + torque[i].component_div(&inertia[i]) * gain;
-                        alpha_dot[k] = (w_new - w[k]) * inv_dt;
+                        if accelerations {
+                            alpha_dot[k] = (w_new - w[k]) * inv_dt;
+                        }
                         w[k] = w_new;
                     }
                     ParticleShape::Ellipsoid => {
                         let j = RigidInertia::new(&orientation[i], &inertia[i]);
                         let w_new = j.kick(&w[k], &torque[i], decay, gain, dt);
-                        alpha_dot[k] = j.euler_acceleration(&w_new, &torque[i], alpha, dt);
+                        if accelerations {
+                            alpha_dot[k] = j.euler_acceleration(&w_new, &torque[i], alpha, dt);
+                        }
                         w[k] = w_new;
                     }
                 }

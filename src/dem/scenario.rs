@@ -378,6 +378,7 @@ impl DemSystem {
     /// Mean |net force| over free particles divided by the mean |contact
     /// force| over all particle and wall contacts; `None` without contacts.
     pub fn unbalanced_force_ratio(&self) -> Option<f64> {
+        self.assert_accelerations_current();
         let p = &self.particles;
         let (mut net, mut free) = (0.0, 0usize);
         for i in 0..p.len() {

@@ -37,6 +37,7 @@ impl DemSystem {
     /// The stress view of the current state.
     pub fn stress_input(&self, overrides: &StressOverrides) -> StressInput {
         let p = &self.particles;
+        self.assert_accelerations_current();
         let particles = (0..p.len())
             .map(|i| {
                 let (inertia, chi) = if p.is_sphere(i) {

@@ -91,6 +91,14 @@ pub struct DemSystem {
     pub gather_scratch: GatherScratch,
     /// The kick of the current step is done and its drift is still due.
     pub drift_pending: bool,
+    /// The last kick left the accelerations of its step unwritten (a step
+    /// without pair results and without the energy audit, whose state at
+    /// the force instant nobody reads): `particles.acceleration` and
+    /// `angular_acceleration` belong to an earlier step until the next
+    /// ordinary step, and the readers of the state at the force instant
+    /// refuse them ([`DemSystem::velocity_now`]).
+    #[serde(skip)]
+    pub accelerations_stale: bool,
     /// Box outside which a particle has "left the domain" (m).
     pub domain: (Vector3<f64>, Vector3<f64>),
     /// Energy guard: kinetic energy at the start plus every energy the
@@ -196,13 +204,15 @@ impl DemSystem {
         self.compute_forces(drifted)?;
         self.update_servos();
         let bounds = self.state_bounds();
+        // (the energy audit reads the velocities at the force instant)
+        let skip_accelerations = self.gather_scratch.skip_pair_results && self.energy.disabled;
         let bad = integrate::kick_watched(
             &mut self.particles,
-            self.gravity,
-            self.background_damping,
-            self.dt,
+            (self.gravity, self.background_damping, self.dt),
+            !skip_accelerations,
             |x, v, w| bounds.is_bad(x, v, w),
         );
+        self.accelerations_stale = skip_accelerations;
         self.drift_pending = true;
         self.update_energy_audit();
         self.account_boundary_work();
@@ -211,7 +221,12 @@ impl DemSystem {
 
     /// [`step`](Self::step) for a caller that reads no pair result after
     /// it (`contacts.results()`: contact forces, points, normals, the
-    /// stress). Where the evaluation allows it — spheres (ellipsoids on one
+    /// stress) and nothing of the state at the force instant (the
+    /// accelerations and the synchronous velocities [`velocity_now`]):
+    /// without the energy audit the kick then leaves the accelerations
+    /// unwritten (the rigid-body Euler solve of an ellipsoid's angular
+    /// acceleration is a tenth of its step), as [`accelerations_stale`](Self::accelerations_stale)
+    /// says. Where the evaluation allows it — spheres (ellipsoids on one
     /// thread),
     /// no energy audit, not a stability-check step, not the first
     /// evaluation, no periodic cell being deformed (whose work bound reads
@@ -275,17 +290,29 @@ impl DemSystem {
                 }
             };
         }
+        self.accelerations_stale = false;
         self.drift_pending = false;
         Ok(())
     }
 
-    /// Velocity of particle i at the force instant (m/s).
+    /// Velocity of particle i at the force instant (m/s). Panics after a
+    /// step that left the accelerations unwritten
+    /// ([`step_without_pair_results`](Self::step_without_pair_results)).
     pub fn velocity_now(&self, i: usize) -> Vector3<f64> {
         if self.drift_pending {
+            self.assert_accelerations_current();
             self.particles.velocity_at_force_instant(i, self.dt)
         } else {
             self.particles.velocity[i]
         }
+    }
+
+    /// The accelerations in `particles` are those of the last step.
+    pub(crate) fn assert_accelerations_current(&self) {
+        assert!(
+            !self.accelerations_stale,
+            "accelerations read after a step without pair results (DemSystem::step_without_pair_results)"
+        );
     }
 
     /// Full velocity of particle i at the force instant (m/s): with a
@@ -312,9 +339,11 @@ impl DemSystem {
         Ok(())
     }
 
-    /// Angular velocity of particle i at the force instant (rad/s).
+    /// Angular velocity of particle i at the force instant (rad/s); panics
+    /// as [`velocity_now`](Self::velocity_now).
     pub fn angular_velocity_now(&self, i: usize) -> Vector3<f64> {
         if self.drift_pending {
+            self.assert_accelerations_current();
             self.particles.angular_velocity_at_force_instant(i, self.dt)
         } else {
             self.particles.angular_velocity[i]
@@ -1081,6 +1110,7 @@ impl DemSystem {
             bodies: Vec::new(),
             gather_scratch: GatherScratch::default(),
             drift_pending: false,
+            accelerations_stale: false,
             domain: (
                 lower - Vector3::repeat(margin),
                 upper + Vector3::repeat(margin),
@@ -1104,6 +1134,7 @@ impl DemSystem {
             p.acceleration[i] = Vector3::zeros();
             p.angular_acceleration[i] = Vector3::zeros();
         }
+        self.accelerations_stale = false;
         self.drift_pending = false;
         self.step = 0;
         self.time = 0.0;

@@ -61,13 +61,25 @@ pub struct EllipsoidContact {
     pub point_a: Vector3<f64>,
     /// Deepest point of B inside A: support point of B along `-normal` (m).
     pub point_b: Vector3<f64>,
-    /// Principal relative curvatures `1/R' ≥ 1/R''` (1/m): eigenvalues of
-    /// `K = S_A + S_B` in the common tangent plane.
-    pub relative_curvatures: [f64; 2],
+    /// Relative curvature tensor `K = S_A + S_B = W_A⁻¹ + W_B⁻¹` (1/m) in
+    /// the tangent basis of `normal` ([`relative_curvatures`] are its
+    /// eigenvalues).
+    ///
+    /// [`relative_curvatures`]: Self::relative_curvatures
+    pub relative_curvature: Sym2,
     /// Hertz effective radius `R* = sqrt(R' R'') = 1/sqrt(det K)` (m).
     pub radius_effective: f64,
     /// Newton iterations used (all starts together).
     pub iterations: u32,
+}
+
+impl EllipsoidContact {
+    /// Principal relative curvatures `1/R' ≥ 1/R''` (1/m): the eigenvalues
+    /// of `K` (computed on request: the pair loop needs only `R*`).
+    pub fn relative_curvatures(&self) -> [f64; 2] {
+        let (k1, k2) = self.relative_curvature.eigenvalues();
+        [k1, k2]
+    }
 }
 
 /// Why the narrow phase could not resolve a pair. Never returned for a
@@ -518,14 +530,13 @@ fn finish(
     let point_a = a.center + support.offset_a;
     let point_b = b.center + support.offset_b;
     let relative = radii_a.inverse().add(&radii_b.inverse());
-    let (k1, k2) = relative.eigenvalues();
     ContactResult::Touching(EllipsoidContact {
         normal: *normal,
         overlap: support.overlap,
         point: 0.5 * (point_a + point_b),
         point_a,
         point_b,
-        relative_curvatures: [k1, k2],
+        relative_curvature: relative,
         radius_effective: 1.0 / relative.det().sqrt(),
         iterations,
     })
