@@ -24,6 +24,8 @@ use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
 use super::contact::sphere::{sphere_sphere, SphereContact};
 use super::contact::{ContactEnergy, PairResult};
+use super::ellipsoid::contact::WarmContact;
+use super::ellipsoid::lanes::EllipsoidLanes;
 use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
 use super::pair_lanes::{SphereLanes, BATCH};
@@ -330,7 +332,13 @@ impl PairLoop<'_> {
         }
     }
 
-    /// One pass over a chunk with ellipsoids (and spheres among them).
+    /// One pass over a chunk with ellipsoids (and spheres among them), a
+    /// window of pairs at a time: the window's pairs with an ellipsoid that
+    /// touched at the last step, a batch of [`LANES`](super::ellipsoid::lanes::LANES), first take the
+    /// common path of the narrow phase in SIMD lanes ([`EllipsoidLanes`]);
+    /// then every pair of the window in list order gets its geometry —
+    /// from its lane where the path applied, else from the scalar narrow
+    /// phase — and its contact law.
     fn mixed_chunk(
         &self,
         base: usize,
@@ -338,45 +346,91 @@ impl PairLoop<'_> {
         summary: &mut GatherSummary,
         mut sink: ResultSink<'_>,
     ) -> Option<PairFailure> {
-        for k in 0..slots.history.len() {
-            let (i, j) = (
-                self.pair_i[base + k] as usize,
-                self.pair_j[base + k] as usize,
-            );
-            let (a, b) = (&self.bodies[i], &self.bodies[j]);
-            let (branch, offset) = self.branch(base + k, a, b);
-            let geometry = if a.sphere && b.sphere {
-                sphere_pair(a, b, branch)
-            } else {
-                // j's pose at its periodic image (a copy only then).
-                let shifted;
-                let pose_j = if offset == Vector3::zeros() {
-                    &self.poses[j]
-                } else {
-                    shifted = EllipsoidPose {
-                        center: self.poses[j].center + offset,
-                        ..self.poses[j]
-                    };
-                    &shifted
-                };
-                let touching = slots.touching[k];
-                match ellipsoid_pair(&self.poses[i], pose_j, &mut slots.warm[k], touching) {
-                    Ok(g) => g,
-                    Err(reason) => return Some((base + k, i, j, reason)),
+        let len = slots.history.len();
+        let mut lanes = EllipsoidLanes::default();
+        let mut lane_of = [NO_LANE; WINDOW];
+        let mut start = 0;
+        while start < len {
+            lanes.clear();
+            let mut stop = start;
+            while stop < len && stop - start < WINDOW && !lanes.is_full() {
+                let k = stop;
+                stop += 1;
+                lane_of[k - start] = NO_LANE;
+                let (i, j) = self.pair(base + k);
+                let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                if slots.touching[k] && !(a.sphere && b.sphere) {
+                    let (_, offset) = self.branch(base + k, a, b);
+                    let center_j = self.image_center(j, &offset);
+                    let warm = &slots.warm[k];
+                    let lane = lanes.load(&self.poses[i], &self.poses[j], &center_j, warm);
+                    lane_of[k - start] = lane as u8;
                 }
-            };
-            match geometry {
-                Some(g) => {
-                    let sinks = (&mut slots, &mut sink);
-                    self.contact(base, k, (i, j), &g, branch, sinks, summary);
-                }
-                None if slots.touching[k] => {
-                    slots.clear(k);
-                }
-                None => {}
             }
+            lanes.run();
+            for k in start..stop {
+                let (i, j) = self.pair(base + k);
+                let (a, b) = (&self.bodies[i], &self.bodies[j]);
+                let (branch, offset) = self.branch(base + k, a, b);
+                let lane = lane_of[k - start];
+                let warm = (lane != NO_LANE).then(|| lanes.result(lane as usize));
+                let geometry = match warm {
+                    Some(c) if c.taken => {
+                        slots.warm[k] = c.normal;
+                        let center_j = self.image_center(j, &offset);
+                        Some(warm_geometry(&self.poses[i].center, &center_j, &c))
+                    }
+                    _ if a.sphere && b.sphere => sphere_pair(a, b, branch),
+                    _ => {
+                        // j's pose at its periodic image (a copy only then).
+                        let shifted;
+                        let pose_j = if offset == Vector3::zeros() {
+                            &self.poses[j]
+                        } else {
+                            shifted = EllipsoidPose {
+                                center: self.poses[j].center + offset,
+                                ..self.poses[j]
+                            };
+                            &shifted
+                        };
+                        let touching = slots.touching[k];
+                        match ellipsoid_pair(&self.poses[i], pose_j, &mut slots.warm[k], touching) {
+                            Ok(g) => g,
+                            Err(reason) => return Some((base + k, i, j, reason)),
+                        }
+                    }
+                };
+                match geometry {
+                    Some(g) => {
+                        let sinks = (&mut slots, &mut sink);
+                        self.contact(base, k, (i, j), &g, branch, sinks, summary);
+                    }
+                    None if slots.touching[k] => {
+                        slots.clear(k);
+                    }
+                    None => {}
+                }
+            }
+            start = stop;
         }
         None
+    }
+
+    /// Particles i and j of list pair `k`.
+    #[inline(always)]
+    fn pair(&self, k: usize) -> (usize, usize) {
+        (self.pair_i[k] as usize, self.pair_j[k] as usize)
+    }
+
+    /// The centre of j's pose at its periodic image `offset` (the pose's
+    /// centre itself without one, as the shifted pose of the scalar path).
+    #[inline(always)]
+    fn image_center(&self, j: usize, offset: &Vector3<f64>) -> Vector3<f64> {
+        if *offset == Vector3::zeros() {
+            self.poses[j].center
+        } else {
+            self.poses[j].center + offset
+        }
     }
 
     /// The two bodies of list pair `k`.
@@ -672,6 +726,35 @@ pub(super) fn safe_overlap(semi_axes: &[Vector3<f64>]) -> f64 {
             .reduce(|| f64::INFINITY, f64::min)
 }
 
+/// No lane of [`EllipsoidLanes`] (the pair takes the scalar path).
+const NO_LANE: u8 = u8::MAX;
+/// Most pairs in a window of the ellipsoid pair loop (`mixed_chunk`).
+const WINDOW: usize = 256;
+
+/// The pair geometry of a contact found by the common path of the narrow
+/// phase ([`WarmContact`]), with centres `center_i`, `center_j` (j at its
+/// periodic image): what [`ellipsoid_pair`] makes of the scalar contact —
+/// support points `x + offset`, the point between them, the arms from the
+/// centres.
+#[inline(always)]
+fn warm_geometry(
+    center_i: &Vector3<f64>,
+    center_j: &Vector3<f64>,
+    c: &WarmContact,
+) -> PairGeometry {
+    let point_a = center_i + c.offset_a;
+    let point_b = center_j + c.offset_b;
+    let point = 0.5 * (point_a + point_b);
+    PairGeometry {
+        overlap: c.overlap,
+        normal: c.normal,
+        point,
+        arm_i: point - center_i,
+        arm_j: point - center_j,
+        radius_effective: c.radius_effective,
+    }
+}
+
 /// A pair with an ellipsoid: the narrow phase with the pair's cached warm
 /// start or separating axis `cache` ([`cached_contact`]; `touching`: the
 /// pair touched at the last step). `Err` carries the failure reason.
@@ -694,5 +777,148 @@ fn ellipsoid_pair(
             radius_effective: c.radius_effective,
         })),
         ContactResult::Failed(reason) => Err(reason),
+    }
+}
+
+#[cfg(test)]
+mod ellipsoid_lane_tests {
+    use super::*;
+    use crate::dem::ellipsoid::{ellipsoid_contact, Ellipsoid};
+    use nalgebra::UnitQuaternion;
+
+    /// Weyl sequence in [0, 1): deterministic, no dependency.
+    fn uniform(k: usize) -> f64 {
+        (k as f64 * 0.618_033_988_749_895).fract()
+    }
+
+    fn bits(g: &PairGeometry) -> Vec<u64> {
+        let vectors = [g.normal, g.point, g.arm_i, g.arm_j];
+        let scalars = [g.overlap, g.radius_effective];
+        vectors
+            .iter()
+            .flat_map(|v| [v.x, v.y, v.z])
+            .chain(scalars)
+            .map(f64::to_bits)
+            .collect()
+    }
+
+    /// Pair `k`: ellipsoids of aspect up to 1 : 0.5 : 0.3 at random
+    /// orientations, B placed along a random direction at its contact
+    /// distance less an overlap of 1e-7–1e-4 of the size; the normal of
+    /// that contact, and the pose of B one "step" later (turned by `turn`
+    /// rad, moved by `shift` m), whose contact the warm start must find.
+    fn moved_pair(k: usize, turn: f64, shift: f64) -> (EllipsoidPose, EllipsoidPose, Vector3<f64>) {
+        let u = |m: usize| uniform(k * 17 + m);
+        let axes = |m: usize| {
+            let a = 1e-3 * (1.0 + u(m));
+            Ellipsoid::new(a, a * (0.5 + 0.5 * u(m + 1)), a * (0.3 + 0.2 * u(m + 2))).unwrap()
+        };
+        let angles = |m: usize| {
+            UnitQuaternion::from_euler_angles(6.0 * u(m), 6.0 * u(m + 1), 6.0 * u(m + 2))
+        };
+        let a = EllipsoidPose::new(axes(1), Vector3::new(u(4), u(5), u(6)) * 1e-2, angles(7));
+        let direction = Vector3::new(u(10) - 0.5, u(11) - 0.5, u(12) - 0.5).normalize();
+        let place = |distance: f64| {
+            EllipsoidPose::new(axes(13), a.center + direction * distance, angles(16))
+        };
+        // the distance at which B just touches A along `direction`
+        let (mut touching, mut apart) = (0.0, 1e-2);
+        for _ in 0..80 {
+            let middle = 0.5 * (touching + apart);
+            match ellipsoid_contact(&a, &place(middle), None) {
+                ContactResult::Touching(_) => touching = middle,
+                _ => apart = middle,
+            }
+        }
+        let overlap = 1e-3 * 10f64.powf(-4.0 + 3.0 * u(19));
+        let b = place(touching - overlap);
+        let ContactResult::Touching(c) = ellipsoid_contact(&a, &b, None) else {
+            panic!("pair {k} does not touch");
+        };
+        let axis = Vector3::new(u(20) - 0.5, u(21) - 0.5, u(22) - 0.5).normalize();
+        let moved = EllipsoidPose::new(
+            b.shape,
+            b.center + axis * shift,
+            UnitQuaternion::from_scaled_axis(axis * turn) * b.orientation,
+        );
+        (a, moved, c.normal)
+    }
+
+    /// Every lane whose common path applies gives the scalar narrow
+    /// phase's geometry and new warm start bit for bit, and the AVX2 build
+    /// of the lanes the baseline build's: over pairs moved by a DEM step
+    /// (the path applies to nearly all), turned too far for one Newton
+    /// step, pulled apart, and with an unusable warm start (zero, reversed:
+    /// the path must not apply to those).
+    #[test]
+    fn lanes_give_the_scalar_narrow_phase_bits() {
+        let (mut taken, mut declined) = (0, 0);
+        for batch in 0..12 {
+            let mut lanes = EllipsoidLanes::default();
+            let mut avx2 = EllipsoidLanes::default();
+            let mut pairs = Vec::new();
+            while !lanes.is_full() {
+                let k = batch * 64 + pairs.len() + 1;
+                let kind = k % 8;
+                let (turn, shift) = match kind {
+                    6 => (0.05, 0.0),
+                    _ => (1e-7, 1e-10),
+                };
+                let (a, mut b, normal) = moved_pair(k, turn, shift);
+                if kind == 7 {
+                    b.center += normal * 1e-4;
+                }
+                let warm = match kind {
+                    5 if k % 16 == 5 => Vector3::zeros(),
+                    5 => -normal,
+                    _ => normal,
+                };
+                lanes.load(&a, &b, &b.center, &warm);
+                avx2.load(&a, &b, &b.center, &warm);
+                pairs.push((a, b, warm, kind));
+            }
+            lanes.run_portable();
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: AVX2 is present, checked above.
+                unsafe { avx2.run_avx2() };
+                for (lane, (a, b, ..)) in pairs.iter().enumerate() {
+                    let (x, y) = (lanes.result(lane), avx2.result(lane));
+                    assert_eq!(x.taken, y.taken, "batch {batch}, lane {lane}");
+                    if x.taken {
+                        let geometry = |c| bits(&warm_geometry(&a.center, &b.center, c));
+                        assert!(
+                            geometry(&x) == geometry(&y),
+                            "batch {batch}, lane {lane}: AVX2 differs"
+                        );
+                    }
+                }
+            }
+            for (lane, (a, b, warm, kind)) in pairs.iter().enumerate() {
+                let lane_result = lanes.result(lane);
+                let mut cache = *warm;
+                let scalar = ellipsoid_pair(a, b, &mut cache, true).expect("resolved");
+                if !lane_result.taken {
+                    declined += 1;
+                    continue;
+                }
+                assert!(
+                    *kind < 5,
+                    "batch {batch}, lane {lane}: the path took kind {kind}"
+                );
+                taken += 1;
+                let scalar = scalar.expect("the scalar path finds the contact too");
+                let geometry = warm_geometry(&a.center, &b.center, &lane_result);
+                assert!(
+                    bits(&geometry) == bits(&scalar),
+                    "batch {batch}, lane {lane}"
+                );
+                assert_eq!(lane_result.normal, cache, "the new warm start");
+            }
+        }
+        // every ordinary step (kinds 0-4, 5 in 8) takes the path: a turn of
+        // 1e-7 rad moves the normal by less than the step tolerance 1e-6
+        assert_eq!(taken, 12 * 32 * 5 / 8, "lanes that took the path");
+        assert_eq!(declined, 12 * 32 * 3 / 8, "lanes that declined");
     }
 }

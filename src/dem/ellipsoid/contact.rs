@@ -148,7 +148,7 @@ fn bounding_spheres_apart(a: &EllipsoidPose, b: &EllipsoidPose, dist2: f64, marg
 }
 
 /// Overlap along the unit direction `u`: `δ(u) = sqrt(uᵀM_A u) + sqrt(uᵀM_B u) - u·d` (m).
-#[inline]
+#[inline(always)]
 fn overlap_along(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, u: &Vector3<f64>) -> f64 {
     u.dot(&(ma * u)).sqrt() + u.dot(&(mb * u)).sqrt() - u.dot(d)
 }
@@ -162,7 +162,7 @@ struct SupportPair {
 }
 
 /// `p_A - x_A = M_A u / h_A`, `p_B - x_B = -M_B u / h_B`, `δ = h_A + h_B - u·d`.
-#[inline]
+#[inline(always)]
 fn support_pair(
     mau: &Vector3<f64>,
     mbu: &Vector3<f64>,
@@ -191,18 +191,20 @@ struct Evaluation {
 
 impl Evaluation {
     /// Riemannian Hessian `W_A + W_B - δ I` (m).
+    #[inline(always)]
     fn hessian(&self) -> Sym2 {
         self.radii_a.add(&self.radii_b).shift(-self.support.overlap)
     }
 
     /// Move along the tangent step and project back onto the sphere.
+    #[inline(always)]
     fn retract(&self, u: &Vector3<f64>, step: &Vector2<f64>) -> Vector3<f64> {
         let v = u + self.t1 * step.x + self.t2 * step.y;
         v * (1.0 / v.norm())
     }
 }
 
-#[inline]
+#[inline(always)]
 fn evaluate(
     ma: &Matrix3<f64>,
     mb: &Matrix3<f64>,
@@ -318,10 +320,7 @@ fn newton(ma: &Matrix3<f64>, mb: &Matrix3<f64>, d: &Vector3<f64>, start: &Vector
 /// direction if the gradient vanishes), clipped to `MAX_STEP`. Returns the
 /// step and whether the unshifted Hessian was positive definite.
 fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
-    let scale = e.radii_a.trace() + e.radii_b.trace();
-    // Smallest eigenvalue λ2 = det/λ1 ≥ det/trace: a cheap sufficient test
-    // for λ2 > 1e-9 scale without a square root.
-    let positive_definite = hessian.xx > 0.0 && hessian.det() > 1e-9 * scale * hessian.trace();
+    let (positive_definite, scale) = safely_positive_definite(e, hessian);
     let mut step = if positive_definite {
         -hessian.solve(&e.gradient)
     } else {
@@ -338,6 +337,98 @@ fn descent_step(e: &Evaluation, hessian: &Sym2) -> (Vector2<f64>, bool) {
         step *= MAX_STEP / length;
     }
     (step, positive_definite)
+}
+
+/// Whether the Hessian `hessian` of the evaluation `e` is safely positive
+/// definite, and the scale of that test (m): the smallest eigenvalue
+/// `λ2 = det/λ1 ≥ det/trace` above `1e-9` of the radii of curvature (a
+/// cheap sufficient test without a square root).
+#[inline(always)]
+fn safely_positive_definite(e: &Evaluation, hessian: &Sym2) -> (bool, f64) {
+    let scale = e.radii_a.trace() + e.radii_b.trace();
+    let test = (hessian.xx > 0.0) & (hessian.det() > 1e-9 * scale * hessian.trace());
+    (test, scale)
+}
+
+/// A touching pair's contact by the common path of [`cached_contact`],
+/// and whether that path applies (`taken`).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WarmContact {
+    pub taken: bool,
+    /// Overlap δ (m) and unit normal A → B.
+    pub overlap: f64,
+    pub normal: Vector3<f64>,
+    /// Support points of A and B from their centres, `p − x` (m).
+    pub offset_a: Vector3<f64>,
+    pub offset_b: Vector3<f64>,
+    /// Hertz R* (m).
+    pub radius_effective: f64,
+}
+
+/// The common path of [`cached_contact`] for a pair that touched at the
+/// last step (`cache` = `warm`, its last normal), with `d = x_B − x_A` and
+/// `reach` the sum of the bounding radii (m): no rejection test separates
+/// the pair, the warm start is valid, Newton's first step from it is
+/// converged (positive definite Hessian, step ≤ [`STEP_TOLERANCE`]) and
+/// the contact it gives touches, not above δ along the centre line.
+///
+/// Written without a branch, so that a batch of pairs runs in SIMD lanes
+/// ([`super::lanes`]): every quantity is computed, and `taken` says
+/// whether the path applies. When it does, the result is that of
+/// [`cached_contact`] bit for bit (the same operations on the same
+/// numbers); when it does not, the caller runs [`cached_contact`].
+#[inline(always)]
+pub fn warm_contact(
+    ma: &Matrix3<f64>,
+    mb: &Matrix3<f64>,
+    d: &Vector3<f64>,
+    reach: f64,
+    warm: &Vector3<f64>,
+) -> WarmContact {
+    let dist2 = d.norm_squared();
+    // (`bounding_spheres_apart` with margin 0, `centre_line` for d ≠ 0)
+    let near = (dist2 > 0.0) & (dist2 <= reach * reach);
+    let centre_line = d * (1.0 / dist2.sqrt());
+    let centre_overlap = overlap_along(ma, mb, d, &centre_line);
+    let finite = |v: &Vector3<f64>| v.x.is_finite() & v.y.is_finite() & v.z.is_finite();
+    // (the warm start's filter in `resolve`)
+    let warm_valid = finite(warm) & (warm.norm() > 0.5) & (warm.dot(&centre_line) > 0.0);
+    // Newton's first iteration (`newton`, `descent_step`)
+    let u = warm * (1.0 / warm.norm());
+    let e = evaluate(ma, mb, d, &u);
+    let overlap = e.support.overlap;
+    let first_valid = overlap.is_finite()
+        & e.gradient.x.is_finite()
+        & e.gradient.y.is_finite()
+        & (overlap >= 0.0);
+    let hessian = e.hessian();
+    let (positive_definite, _) = safely_positive_definite(&e, &hessian);
+    let step = -hessian.solve(&e.gradient);
+    let converged = positive_definite & (step.norm() <= STEP_TOLERANCE);
+    // the converged normal, its support points (`newton`) and `finish`
+    let normal = e.retract(&u, &step);
+    let last = evaluate(ma, mb, d, &normal);
+    let support = last.support;
+    // (finite, not separated, accepted against the centre line, touching)
+    let touches =
+        support.overlap.is_finite() & (support.overlap > 0.0) & (support.overlap <= centre_overlap);
+    let (_, radius_effective) = relative_curvature(&last.radii_a, &last.radii_b);
+    WarmContact {
+        taken: near & (centre_overlap >= 0.0) & warm_valid & first_valid & converged & touches,
+        overlap: support.overlap,
+        normal,
+        offset_a: support.offset_a,
+        offset_b: support.offset_b,
+        radius_effective,
+    }
+}
+
+/// The relative curvature `K = W_A⁻¹ + W_B⁻¹` (1/m) and Hertz'
+/// `R* = 1/sqrt(det K)` (m) from the radii tensors at the support points.
+#[inline(always)]
+fn relative_curvature(radii_a: &Sym2, radii_b: &Sym2) -> (Sym2, f64) {
+    let relative = radii_a.inverse().add(&radii_b.inverse());
+    (relative, 1.0 / relative.det().sqrt())
 }
 
 /// Contact of ellipsoids A and B: overlap, common normal (A → B), contact
@@ -529,7 +620,7 @@ fn finish(
     }
     let point_a = a.center + support.offset_a;
     let point_b = b.center + support.offset_b;
-    let relative = radii_a.inverse().add(&radii_b.inverse());
+    let (relative, radius_effective) = relative_curvature(radii_a, radii_b);
     ContactResult::Touching(EllipsoidContact {
         normal: *normal,
         overlap: support.overlap,
@@ -537,7 +628,7 @@ fn finish(
         point_a,
         point_b,
         relative_curvature: relative,
-        radius_effective: 1.0 / relative.det().sqrt(),
+        radius_effective,
         iterations,
     })
 }

@@ -40,7 +40,7 @@ pub struct Sym2 {
 
 impl Sym2 {
     /// `t_iᵀ M t_j` for a symmetric 3×3 `M` and tangent vectors `t1`, `t2`.
-    #[inline]
+    #[inline(always)]
     pub fn project(m: &Matrix3<f64>, t1: &Vector3<f64>, t2: &Vector3<f64>) -> Self {
         let mt1 = m * t1;
         let mt2 = m * t2;
@@ -51,17 +51,17 @@ impl Sym2 {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn det(&self) -> f64 {
         self.xx * self.yy - self.xy * self.xy
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn trace(&self) -> f64 {
         self.xx + self.yy
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn add(&self, o: &Self) -> Self {
         Self {
             xx: self.xx + o.xx,
@@ -71,7 +71,7 @@ impl Sym2 {
     }
 
     /// `self + s I`.
-    #[inline]
+    #[inline(always)]
     pub fn shift(&self, s: f64) -> Self {
         Self {
             xx: self.xx + s,
@@ -81,7 +81,7 @@ impl Sym2 {
     }
 
     /// Inverse (caller guarantees `det != 0`).
-    #[inline]
+    #[inline(always)]
     pub fn inverse(&self) -> Self {
         let inv = 1.0 / self.det();
         Self {
@@ -92,7 +92,7 @@ impl Sym2 {
     }
 
     /// Solve `self x = r` (caller guarantees `det != 0`).
-    #[inline]
+    #[inline(always)]
     pub fn solve(&self, r: &Vector2<f64>) -> Vector2<f64> {
         let inv = 1.0 / self.det();
         Vector2::new(
@@ -118,7 +118,7 @@ impl Sym2 {
 
 /// An orthonormal basis `(t1, t2)` of the plane normal to the unit vector
 /// `n` (Duff et al., JCGT 6(1), 2017; the branch switches at `n_z = 0`).
-#[inline]
+#[inline(always)]
 pub fn tangent_basis(n: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
     let sign = 1.0_f64.copysign(n.z);
     let a = -1.0 / (sign + n.z);
@@ -185,7 +185,7 @@ pub fn radii_tensor(
 
 /// [`radii_tensor`] given `mu = M u` and `h = sqrt(uᵀ M u)`, which the
 /// support point needs too (one division).
-#[inline]
+#[inline(always)]
 pub fn radii_tensor_from(
     m: &Matrix3<f64>,
     mu: &Vector3<f64>,

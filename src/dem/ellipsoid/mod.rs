@@ -14,7 +14,11 @@
 //!   along `-n`.
 //! * [`contact`]: ellipsoid–ellipsoid contact, the cheap rejection test
 //!   [`may_touch`], and [`cached_contact`], the two together as the pair
-//!   loop runs them, with the pair's warm start or last separating axis.
+//!   loop runs them, with the pair's warm start or last separating axis;
+//!   [`contact::warm_contact`], the common path of a pair that touched at
+//!   the last step, written without a branch.
+//! * [`lanes`]: that common path for a batch of pairs in SIMD lanes, the
+//!   scalar result bit for bit.
 //!
 //! # Ellipsoid–ellipsoid method
 //!
@@ -91,6 +95,7 @@
 
 pub mod contact;
 pub mod curvature;
+pub mod lanes;
 pub mod plane;
 pub mod shape;
 
