@@ -11,9 +11,12 @@
 //! runs the exact sphere geometry and the contact law on the touching
 //! pairs, and clears the ended ones; without the energy audit it runs them
 //! in SIMD lanes (`pair_lanes`), with it one contact at a time (the audit
-//! keeps more of each contact), with the same bits. With ellipsoids every pair is resolved
-//! in one pass (`cached_contact`: the rejection tests, then the
-//! warm-started narrow phase).
+//! keeps more of each contact), with the same bits. With ellipsoids the
+//! chunk is taken a window at a time: the window's pairs that touched at
+//! the last step first run the common path of the narrow phase in SIMD
+//! lanes (`ellipsoid::lanes`), then every pair in list order gets its
+//! geometry (from its lane, or from `cached_contact`: the rejection tests,
+//! then the warm-started narrow phase) and its law.
 //!
 //! While a result is at hand the loop notes the first pair beyond the
 //! overlap guard and the stiffest pair (by k_n / m*) of its chunk; the
