@@ -9,6 +9,7 @@ mod common_dem;
 
 use common_dem::*;
 use fexdem::dem::boundary::wall::{Wall, WallMotion};
+use fexdem::dem::contact::PairResult;
 use fexdem::dem::material::{Damping, Material};
 use fexdem::dem::particles::ParticleSeed;
 use fexdem::dem::system::DemSystem;
@@ -265,27 +266,31 @@ fn seeds_len() -> usize {
 }
 
 /// A run with the energy audit off takes the sphere pairs in SIMD lanes
-/// (`pair_lanes`), a run with it on the scalar staged law; the audit only
+/// (`pair_lanes`) and the particle–wall law in lanes (`law_lanes`), a run
+/// with it on the scalar staged law and the scalar wall law; the audit only
 /// watches, so the two give the same trajectory bit for bit. The packed box
-/// makes, keeps and ends contacts against the moving lid, and some of them
-/// slide (checked, so that the Coulomb select of the lanes is exercised).
+/// makes, keeps and ends contacts against its walls and the moving lid,
+/// and some of them slide (checked, so that the Coulomb select of the
+/// lanes is exercised).
 #[test]
 fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
     let run = |audit: bool| {
         let mut s = packed_box();
         s.energy.disabled = !audit;
         let mut sliding = 0usize;
+        let mut wall_sliding = 0usize;
+        let slides = |r: &&PairResult| {
+            r.overlap > 0.0 && r.tangential_force >= 0.5 * r.normal_force * (1.0 - 1e-12)
+        };
         for _ in 0..1500 {
             s.step().unwrap();
-            sliding += s
-                .contacts
-                .result
-                .iter()
-                .filter(|r| {
-                    r.overlap > 0.0 && r.tangential_force >= 0.5 * r.normal_force * (1.0 - 1e-12)
-                })
-                .count();
+            sliding += s.contacts.result.iter().filter(slides).count();
+            wall_sliding += s.wall_results.iter().filter(slides).count();
         }
+        assert!(
+            wall_sliding > 1000,
+            "{wall_sliding} sliding wall contact-steps"
+        );
         let p = &s.particles;
         let vectors = p
             .position
@@ -296,7 +301,8 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
             vectors
                 .chain(&p.force)
                 .chain(&p.torque)
-                .chain(&s.contacts.history),
+                .chain(&s.contacts.history)
+                .chain(&s.wall_history),
         );
         (bits, sliding, s.contacts.touching())
     };

@@ -27,6 +27,7 @@ use super::boundary::wall::{wall_bit, Wall, WallMotion};
 use super::broadphase::NeighbourList;
 use super::contact::body::{refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use super::contact::law_lanes::{LaneForce, LawLanes, LAW_LANES};
 use super::contact::{ContactEnergy, PairContacts, PairResult};
 use super::ellipsoid::{ellipsoid_plane_contact, EllipsoidPose};
 use super::energy::EnergyAudit;
@@ -559,6 +560,11 @@ impl DemSystem {
             .zip(self.wall_touching.par_chunks_mut(WALL_CHUNK))
             .enumerate()
             .for_each(|(c, (((history, result), energy), touching))| {
+                // Without the audit the law runs in lanes, a batch at a time
+                // (`contact::law_lanes`; each contact writes its own slots,
+                // so the order does not matter).
+                let mut lanes = LawLanes::default();
+                let mut queued = [QueuedWallContact::default(); LAW_LANES];
                 for (offset, touching) in touching.iter_mut().enumerate() {
                     let i = c * WALL_CHUNK + offset;
                     // Most particles are far from every wall (`near_walls`).
@@ -566,12 +572,6 @@ impl DemSystem {
                     if near | *touching == 0 {
                         continue;
                     }
-                    let slots = offset * n_walls..(offset + 1) * n_walls;
-                    let (history, result, energy) = (
-                        &mut history[slots.clone()],
-                        &mut result[slots.clone()],
-                        &mut energy[slots],
-                    );
                     let sphere = p.is_sphere(i);
                     let mut mask = 0u64;
                     for (w, wall) in walls.iter().enumerate() {
@@ -580,6 +580,7 @@ impl DemSystem {
                         if (near | *touching) & wall_bit(w) == 0 {
                             continue;
                         }
+                        let slot = offset * n_walls + w;
                         let geometry = if sphere {
                             sphere_wall(p, i, wall)
                         } else {
@@ -587,8 +588,8 @@ impl DemSystem {
                         };
                         let Some((overlap, point, arm, radius_effective)) = geometry else {
                             if *touching & wall_bit(w) != 0 {
-                                history[w] = Vector3::zeros();
-                                result[w] = PairResult::default();
+                                history[slot] = Vector3::zeros();
+                                result[slot] = PairResult::default();
                             }
                             continue;
                         };
@@ -602,28 +603,38 @@ impl DemSystem {
                             relative_velocity: wall.velocity_at(&point) - velocity_particle,
                             radius_effective,
                             mass_effective: p.mass[i],
-                            previous_overlap: result[w].overlap,
+                            previous_overlap: result[slot].overlap,
                         };
                         let law = &laws[w * n_materials + p.material[i]];
-                        let f = hertz_mindlin(&kinematics, law, &mut history[w], dt);
-                        result[w] = PairResult {
-                            force: f.force,
-                            torque_i: arm.cross(&f.force),
-                            torque_j: Vector3::zeros(),
+                        let contact = QueuedWallContact {
+                            slot,
                             overlap,
-                            normal_force: f.normal_force,
-                            tangential_force: f.tangential_force,
-                            normal_stiffness: f.normal_stiffness,
-                            mass_effective: p.mass[i],
                             point,
+                            arm,
                             normal: n,
+                            mass: p.mass[i],
                         };
                         if record_energy {
-                            energy[w] = f.energy();
+                            let f = hertz_mindlin(&kinematics, law, &mut history[slot], dt);
+                            let force = LaneForce {
+                                force: f.force,
+                                normal_force: f.normal_force,
+                                tangential_force: f.tangential_force,
+                                normal_stiffness: f.normal_stiffness,
+                                spring: history[slot],
+                            };
+                            result[slot] = contact.result(&force);
+                            energy[slot] = f.energy();
+                            continue;
+                        }
+                        queued[lanes.load(&kinematics, law, &history[slot])] = contact;
+                        if lanes.is_full() {
+                            wall_laws_in_lanes(&mut lanes, &queued, (history, result), dt);
                         }
                     }
                     *touching = mask;
                 }
+                wall_laws_in_lanes(&mut lanes, &queued, (history, result), dt);
             });
     }
 
@@ -1025,6 +1036,61 @@ fn sphere_wall(p: &Particles, i: usize, wall: &Wall) -> Option<WallGeometry> {
     let overlap = p.radius[i] - s;
     let arm = -wall.normal * s;
     (overlap > 0.0).then(|| (overlap, p.position[i] + arm, arm, p.radius[i]))
+}
+
+/// A particle–wall contact waiting in the law's lanes: its slot in the
+/// chunk's wall arrays and the geometry its result records.
+#[derive(Clone, Copy, Debug, Default)]
+struct QueuedWallContact {
+    slot: usize,
+    overlap: f64,
+    /// Contact point and the arm to it from the particle's centroid (m).
+    point: Vector3<f64>,
+    arm: Vector3<f64>,
+    /// Unit normal from the particle to the wall.
+    normal: Vector3<f64>,
+    /// The particle's mass, the contact's m* (kg).
+    mass: f64,
+}
+
+impl QueuedWallContact {
+    /// The contact's result record for the law's answer `f`.
+    #[inline(always)]
+    fn result(&self, f: &LaneForce) -> PairResult {
+        PairResult {
+            force: f.force,
+            torque_i: self.arm.cross(&f.force),
+            torque_j: Vector3::zeros(),
+            overlap: self.overlap,
+            normal_force: f.normal_force,
+            tangential_force: f.tangential_force,
+            normal_stiffness: f.normal_stiffness,
+            mass_effective: self.mass,
+            point: self.point,
+            normal: self.normal,
+        }
+    }
+}
+
+/// Run the law on the contacts waiting in `lanes` (`queued`, lane by
+/// lane) and write their springs and results into the chunk's `history`
+/// and `result` slots; the lanes are empty afterwards.
+fn wall_laws_in_lanes(
+    lanes: &mut LawLanes,
+    queued: &[QueuedWallContact; LAW_LANES],
+    (history, result): (&mut [Vector3<f64>], &mut [PairResult]),
+    dt: f64,
+) {
+    if lanes.is_empty() {
+        return;
+    }
+    lanes.run(dt);
+    for (lane, contact) in queued.iter().enumerate().take(lanes.len()) {
+        let f = lanes.result(lane);
+        history[contact.slot] = f.spring;
+        result[contact.slot] = contact.result(&f);
+    }
+    lanes.clear();
 }
 
 /// Ellipsoid against a wall: the exact support-point contact.

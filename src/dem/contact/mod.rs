@@ -16,6 +16,7 @@
 
 pub mod body;
 pub mod hertz_mindlin;
+pub mod law_lanes;
 pub mod sphere;
 
 use super::broadphase::NeighbourList;

@@ -1,0 +1,203 @@
+//! The contact law for a batch of contacts whose geometry and kinematics
+//! are already known (the particle–wall contacts), in SIMD lanes.
+//!
+//! Each contact's kinematics, law and tangential spring are copied into
+//! the lanes component by component (structure of arrays); one loop of
+//! fixed length runs [`hertz_mindlin`] on every lane — the compiler
+//! vectorises it, four contacts per instruction with AVX2 — and each lane
+//! hands back its force and new spring. A lane gives the scalar law's
+//! result bit for bit (the same IEEE operations; Rust never contracts a
+//! product and a sum into an FMA). The energy audit needs more of each
+//! contact than the lanes keep, so a run with the audit on takes the
+//! scalar law.
+
+use super::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use crate::dem::material::PairLaw;
+use nalgebra::Vector3;
+
+/// Contacts per batch (≈ 7 kB of lanes).
+pub const LAW_LANES: usize = 32;
+
+type Lane = [f64; LAW_LANES];
+type Lane3 = [Lane; 3];
+
+/// What the law returns for one lane.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneForce {
+    /// Force on A (N).
+    pub force: Vector3<f64>,
+    /// Normal and tangential magnitudes (N), Hertz tangent stiffness (N/m).
+    pub normal_force: f64,
+    pub tangential_force: f64,
+    pub normal_stiffness: f64,
+    /// The new tangential spring (N).
+    pub spring: Vector3<f64>,
+}
+
+/// The kinematics, laws and springs of a batch; lanes not in use hold
+/// zeros or an earlier contact, computed and ignored (a loop of fixed
+/// length vectorises).
+#[derive(Clone)]
+pub struct LawLanes {
+    count: usize,
+    overlap: Lane,
+    normal: Lane3,
+    relative_velocity: Lane3,
+    radius_effective: Lane,
+    mass_effective: Lane,
+    young: Lane,
+    shear: Lane,
+    friction: Lane,
+    damping_normal: Lane,
+    damping_tangential: Lane,
+    /// In: the spring of the last step; out: the new one (N).
+    spring: Lane3,
+    force: Lane3,
+    normal_force: Lane,
+    tangential_force: Lane,
+    normal_stiffness: Lane,
+}
+
+impl Default for LawLanes {
+    fn default() -> Self {
+        let lane = [0.0; LAW_LANES];
+        LawLanes {
+            count: 0,
+            overlap: lane,
+            normal: [lane; 3],
+            relative_velocity: [lane; 3],
+            radius_effective: lane,
+            mass_effective: lane,
+            young: lane,
+            shear: lane,
+            friction: lane,
+            damping_normal: lane,
+            damping_tangential: lane,
+            spring: [lane; 3],
+            force: [lane; 3],
+            normal_force: lane,
+            tangential_force: lane,
+            normal_stiffness: lane,
+        }
+    }
+}
+
+#[inline(always)]
+fn get(v: &Lane3, lane: usize) -> Vector3<f64> {
+    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
+}
+
+#[inline(always)]
+fn put(v: &mut Lane3, lane: usize, x: &Vector3<f64>) {
+    v[0][lane] = x.x;
+    v[1][lane] = x.y;
+    v[2][lane] = x.z;
+}
+
+impl LawLanes {
+    /// Lanes in use.
+    pub fn len(&self) -> usize {
+        self.count
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.count == 0
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.count == LAW_LANES
+    }
+
+    /// Empty the batch.
+    pub fn clear(&mut self) {
+        self.count = 0;
+    }
+
+    /// Add a contact (kinematics `k`, law `law`, last spring `spring`); its
+    /// lane. The batch must not be full. `k.previous_overlap` is not kept:
+    /// only the energy audit reads it.
+    #[inline(always)]
+    pub fn load(&mut self, k: &ContactKinematics, law: &PairLaw, spring: &Vector3<f64>) -> usize {
+        let lane = self.count;
+        self.overlap[lane] = k.overlap;
+        put(&mut self.normal, lane, &k.normal);
+        put(&mut self.relative_velocity, lane, &k.relative_velocity);
+        self.radius_effective[lane] = k.radius_effective;
+        self.mass_effective[lane] = k.mass_effective;
+        self.young[lane] = law.effective_young;
+        self.shear[lane] = law.effective_shear;
+        self.friction[lane] = law.friction;
+        self.damping_normal[lane] = law.normal_damping_ratio;
+        self.damping_tangential[lane] = law.tangential_damping_ratio;
+        put(&mut self.spring, lane, spring);
+        self.count += 1;
+        lane
+    }
+
+    /// The law on every lane, time step `dt` (s); with AVX2 four lanes to
+    /// an instruction (the same bits).
+    pub fn run(&mut self, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked on the line above.
+            unsafe { self.run_avx2(dt) };
+            return;
+        }
+        self.run_portable(dt);
+    }
+
+    /// [`run`](Self::run) compiled for the target's baseline.
+    pub fn run_portable(&mut self, dt: f64) {
+        self.lanes(dt);
+    }
+
+    /// [`run`](Self::run) compiled with AVX2 (no FMA).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn run_avx2(&mut self, dt: f64) {
+        self.lanes(dt);
+    }
+
+    #[inline(always)]
+    fn lanes(&mut self, dt: f64) {
+        for lane in 0..LAW_LANES {
+            let kinematics = ContactKinematics {
+                overlap: self.overlap[lane],
+                normal: get(&self.normal, lane),
+                relative_velocity: get(&self.relative_velocity, lane),
+                radius_effective: self.radius_effective[lane],
+                mass_effective: self.mass_effective[lane],
+                previous_overlap: 0.0,
+            };
+            let law = PairLaw {
+                effective_young: self.young[lane],
+                effective_shear: self.shear[lane],
+                friction: self.friction[lane],
+                normal_damping_ratio: self.damping_normal[lane],
+                tangential_damping_ratio: self.damping_tangential[lane],
+            };
+            let mut spring = get(&self.spring, lane);
+            let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
+            put(&mut self.spring, lane, &spring);
+            put(&mut self.force, lane, &f.force);
+            self.normal_force[lane] = f.normal_force;
+            self.tangential_force[lane] = f.tangential_force;
+            self.normal_stiffness[lane] = f.normal_stiffness;
+        }
+    }
+
+    /// What the law gave lane `lane`.
+    #[inline(always)]
+    pub fn result(&self, lane: usize) -> LaneForce {
+        LaneForce {
+            force: get(&self.force, lane),
+            normal_force: self.normal_force[lane],
+            tangential_force: self.tangential_force[lane],
+            normal_stiffness: self.normal_stiffness[lane],
+            spring: get(&self.spring, lane),
+        }
+    }
+}
