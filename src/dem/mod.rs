@@ -9,6 +9,7 @@ pub mod contact;
 pub mod ellipsoid;
 pub mod energy;
 pub mod integrate;
+pub(crate) mod lanes;
 pub mod material;
 pub mod packing;
 pub(crate) mod pair_lanes;

@@ -28,6 +28,7 @@ use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::sphere::overlapping_spheres;
 use super::contact::PairResult;
+use super::lanes::{get, put, Column, Columns3, LawColumns};
 use super::material::PairLaw;
 use super::pair_loop::sphere_geometry;
 use nalgebra::Vector3;
@@ -35,10 +36,8 @@ use nalgebra::Vector3;
 /// Contacts per batch: the lanes of a batch (≈ 13 kB) stay in L1.
 pub const BATCH: usize = 32;
 
-/// One number per lane.
-type Lane = [f64; BATCH];
-/// One vector per lane, component by component: `v[c][lane]`.
-type Lane3 = [Lane; 3];
+type Lane = Column<BATCH>;
+type Lane3 = Columns3<BATCH>;
 
 /// What the lanes read and write of a batch of touching sphere pairs. A
 /// batch shorter than [`BATCH`] leaves the last lanes holding whatever
@@ -58,11 +57,7 @@ pub struct SphereLanes {
     /// cell only).
     affine: Lane3,
     mass_effective: Lane,
-    young: Lane,
-    shear: Lane,
-    friction: Lane,
-    damping_normal: Lane,
-    damping_tangential: Lane,
+    law: LawColumns<BATCH>,
     /// The tangential spring F_s: this step's history in, the new one out (N).
     spring: Lane3,
     // What the law returns.
@@ -95,11 +90,7 @@ impl Default for SphereLanes {
             spin_j: lane3,
             affine: lane3,
             mass_effective: lane,
-            young: lane,
-            shear: lane,
-            friction: lane,
-            damping_normal: lane,
-            damping_tangential: lane,
+            law: LawColumns::default(),
             spring: lane3,
             overlap: lane,
             normal: lane3,
@@ -112,18 +103,6 @@ impl Default for SphereLanes {
             normal_stiffness: lane,
         }
     }
-}
-
-#[inline(always)]
-fn get(v: &Lane3, lane: usize) -> Vector3<f64> {
-    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
-}
-
-#[inline(always)]
-fn put(v: &mut Lane3, lane: usize, x: Vector3<f64>) {
-    v[0][lane] = x.x;
-    v[1][lane] = x.y;
-    v[2][lane] = x.z;
 }
 
 impl SphereLanes {
@@ -152,11 +131,7 @@ impl SphereLanes {
             put(&mut self.affine, lane, c.velocity_gradient * branch);
         }
         self.mass_effective[lane] = effective_mass(a, b);
-        self.young[lane] = law.effective_young;
-        self.shear[lane] = law.effective_shear;
-        self.friction[lane] = law.friction;
-        self.damping_normal[lane] = law.normal_damping_ratio;
-        self.damping_tangential[lane] = law.tangential_damping_ratio;
+        self.law.put(lane, law);
         put(&mut self.spring, lane, spring);
     }
 
@@ -224,13 +199,7 @@ impl SphereLanes {
                 // Only the energy audit's friction work reads it.
                 previous_overlap: 0.0,
             };
-            let law = PairLaw {
-                effective_young: self.young[lane],
-                effective_shear: self.shear[lane],
-                friction: self.friction[lane],
-                normal_damping_ratio: self.damping_normal[lane],
-                tangential_damping_ratio: self.damping_tangential[lane],
-            };
+            let law = self.law.get(lane);
             let mut spring = get(&self.spring, lane);
             let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
             put(&mut self.spring, lane, spring);

@@ -12,14 +12,15 @@
 //! scalar law.
 
 use super::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use crate::dem::lanes::{get, put, Column, Columns3, LawColumns};
 use crate::dem::material::PairLaw;
 use nalgebra::Vector3;
 
 /// Contacts per batch (≈ 7 kB of lanes).
 pub const LAW_LANES: usize = 32;
 
-type Lane = [f64; LAW_LANES];
-type Lane3 = [Lane; 3];
+type Lane = Column<LAW_LANES>;
+type Lane3 = Columns3<LAW_LANES>;
 
 /// What the law returns for one lane.
 #[derive(Clone, Copy, Debug)]
@@ -45,11 +46,7 @@ pub struct LawLanes {
     relative_velocity: Lane3,
     radius_effective: Lane,
     mass_effective: Lane,
-    young: Lane,
-    shear: Lane,
-    friction: Lane,
-    damping_normal: Lane,
-    damping_tangential: Lane,
+    law: LawColumns<LAW_LANES>,
     /// In: the spring of the last step; out: the new one (N).
     spring: Lane3,
     force: Lane3,
@@ -68,11 +65,7 @@ impl Default for LawLanes {
             relative_velocity: [lane; 3],
             radius_effective: lane,
             mass_effective: lane,
-            young: lane,
-            shear: lane,
-            friction: lane,
-            damping_normal: lane,
-            damping_tangential: lane,
+            law: LawColumns::default(),
             spring: [lane; 3],
             force: [lane; 3],
             normal_force: lane,
@@ -80,18 +73,6 @@ impl Default for LawLanes {
             normal_stiffness: lane,
         }
     }
-}
-
-#[inline(always)]
-fn get(v: &Lane3, lane: usize) -> Vector3<f64> {
-    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
-}
-
-#[inline(always)]
-fn put(v: &mut Lane3, lane: usize, x: &Vector3<f64>) {
-    v[0][lane] = x.x;
-    v[1][lane] = x.y;
-    v[2][lane] = x.z;
 }
 
 impl LawLanes {
@@ -120,16 +101,12 @@ impl LawLanes {
     pub fn load(&mut self, k: &ContactKinematics, law: &PairLaw, spring: &Vector3<f64>) -> usize {
         let lane = self.count;
         self.overlap[lane] = k.overlap;
-        put(&mut self.normal, lane, &k.normal);
-        put(&mut self.relative_velocity, lane, &k.relative_velocity);
+        put(&mut self.normal, lane, k.normal);
+        put(&mut self.relative_velocity, lane, k.relative_velocity);
         self.radius_effective[lane] = k.radius_effective;
         self.mass_effective[lane] = k.mass_effective;
-        self.young[lane] = law.effective_young;
-        self.shear[lane] = law.effective_shear;
-        self.friction[lane] = law.friction;
-        self.damping_normal[lane] = law.normal_damping_ratio;
-        self.damping_tangential[lane] = law.tangential_damping_ratio;
-        put(&mut self.spring, lane, spring);
+        self.law.put(lane, law);
+        put(&mut self.spring, lane, *spring);
         self.count += 1;
         lane
     }
@@ -172,17 +149,11 @@ impl LawLanes {
                 mass_effective: self.mass_effective[lane],
                 previous_overlap: 0.0,
             };
-            let law = PairLaw {
-                effective_young: self.young[lane],
-                effective_shear: self.shear[lane],
-                friction: self.friction[lane],
-                normal_damping_ratio: self.damping_normal[lane],
-                tangential_damping_ratio: self.damping_tangential[lane],
-            };
+            let law = self.law.get(lane);
             let mut spring = get(&self.spring, lane);
             let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
-            put(&mut self.spring, lane, &spring);
-            put(&mut self.force, lane, &f.force);
+            put(&mut self.spring, lane, spring);
+            put(&mut self.force, lane, f.force);
             self.normal_force[lane] = f.normal_force;
             self.tangential_force[lane] = f.tangential_force;
             self.normal_stiffness[lane] = f.normal_stiffness;

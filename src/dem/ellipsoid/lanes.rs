@@ -18,13 +18,14 @@
 
 use super::contact::{warm_contact, WarmContact};
 use super::shape::EllipsoidPose;
+use crate::dem::lanes::{get, put, Column, Columns3};
 use nalgebra::{Matrix3, Vector3};
 
 /// Pairs per batch (≈ 9 kB of lanes, in L1).
 pub const LANES: usize = 32;
 
-type Lane = [f64; LANES];
-type Lane3 = [Lane; 3];
+type Lane = Column<LANES>;
+type Lane3 = Columns3<LANES>;
 
 /// What the lanes read and write of a batch of touching ellipsoid pairs.
 #[derive(Clone)]
@@ -70,18 +71,6 @@ impl Default for EllipsoidLanes {
 }
 
 #[inline(always)]
-fn get(v: &Lane3, lane: usize) -> Vector3<f64> {
-    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
-}
-
-#[inline(always)]
-fn put(v: &mut Lane3, lane: usize, x: &Vector3<f64>) {
-    v[0][lane] = x.x;
-    v[1][lane] = x.y;
-    v[2][lane] = x.z;
-}
-
-#[inline(always)]
 fn get_matrix(m: &[Lane; 9], lane: usize) -> Matrix3<f64> {
     Matrix3::from_fn(|r, c| m[3 * r + c][lane])
 }
@@ -112,10 +101,10 @@ impl EllipsoidLanes {
             entry_a[lane] = a.m[(k / 3, k % 3)];
             entry_b[lane] = b.m[(k / 3, k % 3)];
         }
-        put(&mut self.d, lane, &(center_b - a.center));
+        put(&mut self.d, lane, center_b - a.center);
         // (as `bounding_spheres_apart` with margin 0)
         self.reach[lane] = a.shape.bounding_radius() + b.shape.bounding_radius() + 0.0;
-        put(&mut self.warm, lane, warm);
+        put(&mut self.warm, lane, *warm);
         self.count += 1;
         lane
     }
@@ -159,9 +148,9 @@ impl EllipsoidLanes {
             let c = warm_contact(&ma, &mb, &d, self.reach[lane], &get(&self.warm, lane));
             self.taken[lane] = c.taken;
             self.overlap[lane] = c.overlap;
-            put(&mut self.normal, lane, &c.normal);
-            put(&mut self.offset_a, lane, &c.offset_a);
-            put(&mut self.offset_b, lane, &c.offset_b);
+            put(&mut self.normal, lane, c.normal);
+            put(&mut self.offset_a, lane, c.offset_a);
+            put(&mut self.offset_b, lane, c.offset_b);
             self.radius_effective[lane] = c.radius_effective;
         }
     }

@@ -1,0 +1,74 @@
+//! What the SIMD lanes of the pair loops share (`pair_lanes`,
+//! `contact::law_lanes`, `ellipsoid::lanes`): a vector per lane stored
+//! component by component, and a contact law per lane stored parameter by
+//! parameter (structure of arrays, so that a loop over the lanes
+//! vectorises).
+
+use super::material::PairLaw;
+use nalgebra::Vector3;
+
+/// One number per lane.
+pub type Column<const N: usize> = [f64; N];
+/// One vector per lane, component by component: `v[c][lane]`.
+pub type Columns3<const N: usize> = [Column<N>; 3];
+
+/// The vector of lane `lane`.
+#[inline(always)]
+pub fn get<const N: usize>(v: &Columns3<N>, lane: usize) -> Vector3<f64> {
+    Vector3::new(v[0][lane], v[1][lane], v[2][lane])
+}
+
+/// Store `x` as the vector of lane `lane`.
+#[inline(always)]
+pub fn put<const N: usize>(v: &mut Columns3<N>, lane: usize, x: Vector3<f64>) {
+    v[0][lane] = x.x;
+    v[1][lane] = x.y;
+    v[2][lane] = x.z;
+}
+
+/// The contact law ([`PairLaw`]) of every lane, parameter by parameter.
+#[derive(Clone)]
+pub struct LawColumns<const N: usize> {
+    young: Column<N>,
+    shear: Column<N>,
+    friction: Column<N>,
+    damping_normal: Column<N>,
+    damping_tangential: Column<N>,
+}
+
+impl<const N: usize> Default for LawColumns<N> {
+    fn default() -> Self {
+        let zero = [0.0; N];
+        LawColumns {
+            young: zero,
+            shear: zero,
+            friction: zero,
+            damping_normal: zero,
+            damping_tangential: zero,
+        }
+    }
+}
+
+impl<const N: usize> LawColumns<N> {
+    /// Store `law` as the law of lane `lane`.
+    #[inline(always)]
+    pub fn put(&mut self, lane: usize, law: &PairLaw) {
+        self.young[lane] = law.effective_young;
+        self.shear[lane] = law.effective_shear;
+        self.friction[lane] = law.friction;
+        self.damping_normal[lane] = law.normal_damping_ratio;
+        self.damping_tangential[lane] = law.tangential_damping_ratio;
+    }
+
+    /// The law of lane `lane`.
+    #[inline(always)]
+    pub fn get(&self, lane: usize) -> PairLaw {
+        PairLaw {
+            effective_young: self.young[lane],
+            effective_shear: self.shear[lane],
+            friction: self.friction[lane],
+            normal_damping_ratio: self.damping_normal[lane],
+            tangential_damping_ratio: self.damping_tangential[lane],
+        }
+    }
+}
