@@ -4,6 +4,7 @@
 //! parameter (structure of arrays, so that a loop over the lanes
 //! vectorises).
 
+use super::contact::hertz_mindlin::ContactForce;
 use super::material::PairLaw;
 use nalgebra::Vector3;
 
@@ -70,5 +71,39 @@ impl<const N: usize> LawColumns<N> {
             normal_damping_ratio: self.damping_normal[lane],
             tangential_damping_ratio: self.damping_tangential[lane],
         }
+    }
+}
+
+/// What the contact law returns for every lane ([`ContactForce`]'s force
+/// on A (N), normal and tangential magnitudes (N), Hertz tangent
+/// stiffness (N/m)).
+#[derive(Clone)]
+pub struct ForceColumns<const N: usize> {
+    pub force: Columns3<N>,
+    pub normal_force: Column<N>,
+    pub tangential_force: Column<N>,
+    pub normal_stiffness: Column<N>,
+}
+
+impl<const N: usize> Default for ForceColumns<N> {
+    fn default() -> Self {
+        let zero = [0.0; N];
+        ForceColumns {
+            force: [zero; 3],
+            normal_force: zero,
+            tangential_force: zero,
+            normal_stiffness: zero,
+        }
+    }
+}
+
+impl<const N: usize> ForceColumns<N> {
+    /// Store the law's answer `f` as that of lane `lane`.
+    #[inline(always)]
+    pub fn put(&mut self, lane: usize, f: &ContactForce) {
+        put(&mut self.force, lane, f.force);
+        self.normal_force[lane] = f.normal_force;
+        self.tangential_force[lane] = f.tangential_force;
+        self.normal_stiffness[lane] = f.normal_stiffness;
     }
 }

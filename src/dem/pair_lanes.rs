@@ -28,7 +28,7 @@ use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
 use super::contact::sphere::overlapping_spheres;
 use super::contact::PairResult;
-use super::lanes::{get, put, Column, Columns3, LawColumns};
+use super::lanes::{get, put, Column, Columns3, ForceColumns, LawColumns};
 use super::material::PairLaw;
 use super::pair_loop::sphere_geometry;
 use nalgebra::Vector3;
@@ -64,12 +64,10 @@ pub struct SphereLanes {
     overlap: Lane,
     normal: Lane3,
     point: Lane3,
-    force: Lane3,
+    /// The law's force and magnitudes.
+    law_force: ForceColumns<BATCH>,
     torque_i: Lane3,
     torque_j: Lane3,
-    normal_force: Lane,
-    tangential_force: Lane,
-    normal_stiffness: Lane,
 }
 
 // Written out rather than derived: the derived `Default` builds every
@@ -95,12 +93,9 @@ impl Default for SphereLanes {
             overlap: lane,
             normal: lane3,
             point: lane3,
-            force: lane3,
+            law_force: ForceColumns::default(),
             torque_i: lane3,
             torque_j: lane3,
-            normal_force: lane,
-            tangential_force: lane,
-            normal_stiffness: lane,
         }
     }
 }
@@ -206,12 +201,9 @@ impl SphereLanes {
             self.overlap[lane] = g.overlap;
             put(&mut self.normal, lane, g.normal);
             put(&mut self.point, lane, g.point);
-            put(&mut self.force, lane, f.force);
+            self.law_force.put(lane, &f);
             put(&mut self.torque_i, lane, g.arm_i.cross(&f.force));
             put(&mut self.torque_j, lane, g.arm_j.cross(&(-f.force)));
-            self.normal_force[lane] = f.normal_force;
-            self.tangential_force[lane] = f.tangential_force;
-            self.normal_stiffness[lane] = f.normal_stiffness;
         }
     }
 
@@ -219,13 +211,13 @@ impl SphereLanes {
     #[inline(always)]
     pub fn result(&self, lane: usize) -> PairResult {
         PairResult {
-            force: get(&self.force, lane),
+            force: get(&self.law_force.force, lane),
             torque_i: get(&self.torque_i, lane),
             torque_j: get(&self.torque_j, lane),
             overlap: self.overlap[lane],
-            normal_force: self.normal_force[lane],
-            tangential_force: self.tangential_force[lane],
-            normal_stiffness: self.normal_stiffness[lane],
+            normal_force: self.law_force.normal_force[lane],
+            tangential_force: self.law_force.tangential_force[lane],
+            normal_stiffness: self.law_force.normal_stiffness[lane],
             mass_effective: self.mass_effective[lane],
             point: get(&self.point, lane),
             normal: get(&self.normal, lane),

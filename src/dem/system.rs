@@ -616,14 +616,7 @@ impl DemSystem {
                         };
                         if record_energy {
                             let f = hertz_mindlin(&kinematics, law, &mut history[slot], dt);
-                            let force = LaneForce {
-                                force: f.force,
-                                normal_force: f.normal_force,
-                                tangential_force: f.tangential_force,
-                                normal_stiffness: f.normal_stiffness,
-                                spring: history[slot],
-                            };
-                            result[slot] = contact.result(&force);
+                            result[slot] = contact.result(&LaneForce::of(&f, history[slot]));
                             energy[slot] = f.energy();
                             continue;
                         }

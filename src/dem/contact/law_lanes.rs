@@ -11,8 +11,9 @@
 //! contact than the lanes keep, so a run with the audit on takes the
 //! scalar law.
 
+use super::hertz_mindlin::ContactForce;
 use super::hertz_mindlin::{hertz_mindlin, ContactKinematics};
-use crate::dem::lanes::{get, put, Column, Columns3, LawColumns};
+use crate::dem::lanes::{get, put, Column, Columns3, ForceColumns, LawColumns};
 use crate::dem::material::PairLaw;
 use nalgebra::Vector3;
 
@@ -35,6 +36,20 @@ pub struct LaneForce {
     pub spring: Vector3<f64>,
 }
 
+impl LaneForce {
+    /// The scalar law's answer `f` with the new spring `spring`.
+    #[inline(always)]
+    pub fn of(f: &ContactForce, spring: Vector3<f64>) -> Self {
+        LaneForce {
+            force: f.force,
+            normal_force: f.normal_force,
+            tangential_force: f.tangential_force,
+            normal_stiffness: f.normal_stiffness,
+            spring,
+        }
+    }
+}
+
 /// The kinematics, laws and springs of a batch; lanes not in use hold
 /// zeros or an earlier contact, computed and ignored (a loop of fixed
 /// length vectorises).
@@ -49,10 +64,7 @@ pub struct LawLanes {
     law: LawColumns<LAW_LANES>,
     /// In: the spring of the last step; out: the new one (N).
     spring: Lane3,
-    force: Lane3,
-    normal_force: Lane,
-    tangential_force: Lane,
-    normal_stiffness: Lane,
+    law_force: ForceColumns<LAW_LANES>,
 }
 
 impl Default for LawLanes {
@@ -67,10 +79,7 @@ impl Default for LawLanes {
             mass_effective: lane,
             law: LawColumns::default(),
             spring: [lane; 3],
-            force: [lane; 3],
-            normal_force: lane,
-            tangential_force: lane,
-            normal_stiffness: lane,
+            law_force: ForceColumns::default(),
         }
     }
 }
@@ -153,21 +162,19 @@ impl LawLanes {
             let mut spring = get(&self.spring, lane);
             let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
             put(&mut self.spring, lane, spring);
-            put(&mut self.force, lane, f.force);
-            self.normal_force[lane] = f.normal_force;
-            self.tangential_force[lane] = f.tangential_force;
-            self.normal_stiffness[lane] = f.normal_stiffness;
+            self.law_force.put(lane, &f);
         }
     }
 
     /// What the law gave lane `lane`.
     #[inline(always)]
     pub fn result(&self, lane: usize) -> LaneForce {
+        let out = &self.law_force;
         LaneForce {
-            force: get(&self.force, lane),
-            normal_force: self.normal_force[lane],
-            tangential_force: self.tangential_force[lane],
-            normal_stiffness: self.normal_stiffness[lane],
+            force: get(&out.force, lane),
+            normal_force: out.normal_force[lane],
+            tangential_force: out.tangential_force[lane],
+            normal_stiffness: out.normal_stiffness[lane],
             spring: get(&self.spring, lane),
         }
     }
