@@ -53,6 +53,7 @@
 use super::contact::body::{BodyConstants, ContactBody};
 use super::particles::{ParticleShape, Particles};
 use super::shape::rotated_diagonal;
+use super::turn_lanes::turn_all;
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 
@@ -253,8 +254,8 @@ pub fn drift(particles: &mut Particles, dt: f64) {
         .for_each(|(((x, q), v), w)| drift_chunk(x, q, v, w, dt));
 }
 
-/// `x_{n+1} = x_n + Δt v_{n+1/2}` and `q_{n+1}` ([`turn`]) of a chunk of
-/// particles.
+/// `x_{n+1} = x_n + Δt v_{n+1/2}` and `q_{n+1}` ([`turn`], in SIMD lanes:
+/// `turn_lanes`) of a chunk of particles.
 #[inline]
 fn drift_chunk(
     x: &mut [Vector3<f64>],
@@ -263,10 +264,10 @@ fn drift_chunk(
     w: &[Vector3<f64>],
     dt: f64,
 ) {
-    for k in 0..x.len() {
-        x[k] += v[k] * dt;
-        turn(&mut q[k], &w[k], dt);
+    for (x, v) in x.iter_mut().zip(v) {
+        *x += v * dt;
     }
+    turn_all(q, w, dt);
 }
 
 /// The neighbour list's displacement bound: the positions of its last
@@ -369,20 +370,26 @@ fn turn_orientations(particles: &mut Particles, dt: f64) {
         ..
     } = particles;
     orientation
-        .par_iter_mut()
-        .zip(angular_velocity.par_iter())
-        .for_each(|(q, w)| turn(q, w, dt));
+        .par_chunks_mut(CHUNK)
+        .zip(angular_velocity.par_chunks(CHUNK))
+        .for_each(|(q, w)| turn_all(q, w, dt));
 }
 
 /// `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised (unchanged when ω = 0).
 #[inline]
-fn turn(q: &mut UnitQuaternion<f64>, w: &Vector3<f64>, dt: f64) {
+pub(crate) fn turn(q: &mut UnitQuaternion<f64>, w: &Vector3<f64>, dt: f64) {
     let turn = w * dt;
     if turn.norm_squared() > 0.0 {
-        let turned = (rotation_of(&turn) * *q).into_inner();
-        // Renormalised by one division and four products.
-        *q = UnitQuaternion::new_unchecked(turned * (1.0 / turned.norm()));
+        *q = renormalised(rotation_of(&turn) * *q);
     }
+}
+
+/// `q / |q|` by one division and four products (a product of unit
+/// quaternions drifts from unit length by round-off).
+#[inline(always)]
+pub(crate) fn renormalised(q: UnitQuaternion<f64>) -> UnitQuaternion<f64> {
+    let q = q.into_inner();
+    UnitQuaternion::new_unchecked(q * (1.0 / q.norm()))
 }
 
 /// The unit quaternion of the rotation vector θ (rad):
@@ -393,9 +400,21 @@ fn turn(q: &mut UnitQuaternion<f64>, w: &Vector3<f64>, dt: f64) {
 #[inline]
 pub fn rotation_of(theta: &Vector3<f64>) -> UnitQuaternion<f64> {
     let angle_squared = theta.norm_squared();
-    if angle_squared >= 1e-4 {
+    if angle_squared >= SERIES_LIMIT {
         return UnitQuaternion::from_scaled_axis(*theta);
     }
+    series_rotation(theta, angle_squared)
+}
+
+/// |θ|² (rad²) from which [`rotation_of`] takes the exact exponential map
+/// instead of its series.
+pub(crate) const SERIES_LIMIT: f64 = 1e-4;
+
+/// The series of [`rotation_of`] for |θ|² = `angle_squared` below
+/// [`SERIES_LIMIT`] (no branch, so that a loop of them vectorises,
+/// `turn_lanes`).
+#[inline(always)]
+pub(crate) fn series_rotation(theta: &Vector3<f64>, angle_squared: f64) -> UnitQuaternion<f64> {
     let x2 = 0.25 * angle_squared;
     // Products by the reciprocals, not divisions (see `rotate`).
     let cos_half = 1.0 - x2 * 0.5 + x2 * x2 * (1.0 / 24.0);

@@ -21,4 +21,5 @@ pub mod snapshot;
 pub mod stability;
 pub mod system;
 pub mod timestep;
+pub(crate) mod turn_lanes;
 pub mod workers;
