@@ -21,5 +21,4 @@ pub mod snapshot;
 pub mod stability;
 pub mod system;
 pub mod timestep;
-pub(crate) mod turn_lanes;
 pub mod workers;

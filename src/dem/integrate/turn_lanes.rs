@@ -15,8 +15,8 @@
 //! [`turn`], as before. A lane is the scalar expression, so the bits are
 //! those of [`turn`] (`tests::lanes_give_the_bits_of_the_scalar_turn`).
 
-use super::integrate::{renormalised, series_rotation, turn, SERIES_LIMIT};
-use super::lanes::{get, put, Column, Columns3};
+use super::super::lanes::{get, put, Column, Columns3};
+use super::{renormalised, series_rotation, turn, SERIES_LIMIT};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector4};
 
 /// Particles per batch.

@@ -51,11 +51,15 @@
 //! De Saxcé = modified Nicotᵀ needs exactly this).
 
 use super::contact::body::{BodyConstants, ContactBody};
-use super::particles::{ParticleShape, Particles};
+use super::particles::Particles;
 use super::shape::rotated_diagonal;
-use super::turn_lanes::turn_all;
+use kick_lanes::{kick_chunk, KickChunk, KickFactors};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
+use turn_lanes::turn_all;
+
+mod kick_lanes;
+mod turn_lanes;
 
 /// Particles per parallel task.
 const CHUNK: usize = 1024;
@@ -80,11 +84,7 @@ pub fn kick_watched(
     accelerations: bool,
     is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
 ) -> Option<usize> {
-    let decay = (1.0 - 0.5 * alpha * dt) / (1.0 + 0.5 * alpha * dt);
-    let gain = dt / (1.0 + 0.5 * alpha * dt);
-    // Reciprocals once, so a particle's update has one division (1/m),
-    // not a dozen: the divider is the slowest unit of the core.
-    let inv_dt = 1.0 / dt;
+    let factors = KickFactors::new(gravity, alpha, dt);
     let Particles {
         position,
         velocity,
@@ -107,39 +107,22 @@ pub fn kick_watched(
         .zip(angular_acceleration.par_chunks_mut(CHUNK))
         .enumerate()
         .filter_map(|(c, (((v, w), a), alpha_dot))| {
-            let base = c * CHUNK;
-            for k in 0..v.len() {
-                let i = base + k;
-                if fixed[i] {
-                    if accelerations {
-                        a[k] = Vector3::zeros();
-                        alpha_dot[k] = Vector3::zeros();
-                    }
-                    continue;
-                }
-                let v_new = v[k] * decay + (force[i] * (1.0 / mass[i]) + gravity) * gain;
-                if accelerations {
-                    a[k] = (v_new - v[k]) * inv_dt;
-                }
-                v[k] = v_new;
-                match shape[i] {
-                    ParticleShape::Sphere => {
-                        let w_new = w[k] * decay + torque[i].component_div(&inertia[i]) * gain;
-                        if accelerations {
-                            alpha_dot[k] = (w_new - w[k]) * inv_dt;
-                        }
-                        w[k] = w_new;
-                    }
-                    ParticleShape::Ellipsoid => {
-                        let j = RigidInertia::new(&orientation[i], &inertia[i]);
-                        let w_new = j.kick(&w[k], &torque[i], decay, gain, dt);
-                        if accelerations {
-                            alpha_dot[k] = j.euler_acceleration(&w_new, &torque[i], alpha, dt);
-                        }
-                        w[k] = w_new;
-                    }
-                }
-            }
+            let particles = c * CHUNK..c * CHUNK + v.len();
+            let base = particles.start;
+            let chunk = KickChunk {
+                velocity: &mut *v,
+                angular_velocity: &mut *w,
+                acceleration: a,
+                angular_acceleration: alpha_dot,
+                force: &force[particles.clone()],
+                torque: &torque[particles.clone()],
+                mass: &mass[particles.clone()],
+                inertia: &inertia[particles.clone()],
+                orientation: &orientation[particles.clone()],
+                shape: &shape[particles.clone()],
+                fixed: &fixed[particles],
+            };
+            kick_chunk(&factors, chunk, accelerations);
             // (a plain loop without a branch per particle until one is found)
             let x = &position[base..base + v.len()];
             let flagged = |k: usize| is_bad(&x[k], &v[k], &w[k]);
