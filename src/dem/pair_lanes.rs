@@ -102,8 +102,8 @@ impl Default for SphereLanes {
 
 impl SphereLanes {
     /// Copy into lane `lane` the touching pair of bodies `a` (i) and `b`
-    /// (j) with branch vector `branch`, law `law` and tangential spring
-    /// `spring`.
+    /// (j) with branch vector `branch` and tangential spring `spring`; its
+    /// law is the last [`set_law`](Self::set_law) of the lane.
     #[inline(always)]
     pub fn load(
         &mut self,
@@ -111,7 +111,6 @@ impl SphereLanes {
         (a, b): (&ContactBody, &ContactBody),
         branch: Vector3<f64>,
         cell: Option<&PeriodicCell>,
-        law: &PairLaw,
         spring: Vector3<f64>,
     ) {
         put(&mut self.branch, lane, branch);
@@ -126,8 +125,13 @@ impl SphereLanes {
             put(&mut self.affine, lane, c.velocity_gradient * branch);
         }
         self.mass_effective[lane] = effective_mass(a, b);
-        self.law.put(lane, law);
         put(&mut self.spring, lane, spring);
+    }
+
+    /// The contact law of lane `lane`.
+    #[inline(always)]
+    pub fn set_law(&mut self, lane: usize, law: &PairLaw) {
+        self.law.put(lane, law);
     }
 
     /// Geometry, kinematics and law of every lane, time step `dt` (s);
@@ -284,7 +288,8 @@ mod tests {
             b.position = a.position + direction * distance;
             let spring = Vector3::new(u(8), u(9), u(10)) * 10f64.powf(3.0 * u(11)) * 0.1;
             let spring = if lane == 7 { Vector3::zeros() } else { spring };
-            lanes.load(lane, (&a, &b), b.position - a.position, cell, &law, spring);
+            lanes.load(lane, (&a, &b), b.position - a.position, cell, spring);
+            lanes.set_law(lane, &law);
         }
         lanes
     }

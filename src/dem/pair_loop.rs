@@ -38,6 +38,7 @@ use rayon::prelude::*;
 
 /// Pairs per parallel task in the force loop (fits the u16 slot lists).
 pub const PAIR_CHUNK: usize = 2048;
+const _: () = assert!(PAIR_CHUNK.is_power_of_two() && PAIR_CHUNK <= 1 << 16);
 
 /// One contact of a batch between the two stages of pass 2.
 #[derive(Clone, Copy, Debug, Default)]
@@ -211,30 +212,13 @@ impl PairLoop<'_> {
         sink: ResultSink<'_>,
         end: u32,
     ) {
-        let len = slots.history.len();
-        let (pair_i, pair_j) = (
-            &self.pair_i[base..base + len],
-            &self.pair_j[base..base + len],
-        );
         let mut touching_slots = [0u16; PAIR_CHUNK];
         let mut ended_slots = [0u16; PAIR_CHUNK];
-        let (mut touching, mut ended) = (0, 0);
-        for (k, ((&i, &j), &was_touching)) in pair_i
-            .iter()
-            .zip(pair_j)
-            .zip(slots.touching.iter())
-            .enumerate()
-        {
-            let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
-            let (branch, _) = self.branch(base + k, a, b);
-            let reach = a.radius + b.radius;
-            let inside = j < end;
-            let touches = (branch.norm_squared() < reach * reach) & inside;
-            touching_slots[touching] = k as u16;
-            touching += touches as usize;
-            ended_slots[ended] = k as u16;
-            ended += (was_touching & !touches & inside) as usize;
-        }
+        let lists = (&mut touching_slots, &mut ended_slots);
+        let (touching, ended) = match self.cell {
+            Some(_) => self.pass_one::<true>(base, slots.touching, end, lists),
+            None => self.pass_one::<false>(base, slots.touching, end, lists),
+        };
         for &k in &ended_slots[..ended] {
             let k = k as usize;
             slots.clear(k);
@@ -259,6 +243,48 @@ impl PairLoop<'_> {
         }
     }
 
+    /// Pass 1 of a sphere chunk at `base` (module doc): the slots of the
+    /// pairs that touch (second body below `end`) into `touching_slots`,
+    /// those whose contact has just ended (`was_touching`) into
+    /// `ended_slots`, in list order; returns how many of each. `PERIODIC`:
+    /// the branch vectors run through the periodic images (a loop for
+    /// each case, so that neither tests for the cell per pair).
+    #[inline(always)]
+    fn pass_one<const PERIODIC: bool>(
+        &self,
+        base: usize,
+        was_touching: &[bool],
+        end: u32,
+        (touching_slots, ended_slots): (&mut [u16; PAIR_CHUNK], &mut [u16; PAIR_CHUNK]),
+    ) -> (usize, usize) {
+        let len = was_touching.len();
+        let (pair_i, pair_j) = (
+            &self.pair_i[base..base + len],
+            &self.pair_j[base..base + len],
+        );
+        let (mut touching, mut ended) = (0, 0);
+        for (k, ((&i, &j), &was_touching)) in
+            pair_i.iter().zip(pair_j).zip(was_touching).enumerate()
+        {
+            let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
+            let branch = if PERIODIC {
+                branch_vector_to_image(self.cell, self.shifts, base + k, a, b).0
+            } else {
+                b.position - a.position
+            };
+            let reach = a.radius + b.radius;
+            let inside = j < end;
+            let touches = (branch.norm_squared() < reach * reach) & inside;
+            // (the counts stay below the chunk's length, PAIR_CHUNK, a power
+            // of two: the mask only spares the bounds check)
+            touching_slots[touching & (PAIR_CHUNK - 1)] = k as u16;
+            touching += touches as usize;
+            ended_slots[ended & (PAIR_CHUNK - 1)] = k as u16;
+            ended += (was_touching & !touches & inside) as usize;
+        }
+        (touching, ended)
+    }
+
     /// Pass 2 in SIMD lanes ([`SphereLanes`]): the touching pairs in
     /// `touching` (slots of the chunk at `base`), a batch at a time, each
     /// result handed to `deliver(list index, slot, result, result slots)`.
@@ -271,13 +297,20 @@ impl PairLoop<'_> {
         mut deliver: impl FnMut(usize, usize, &PairResult, &mut [PairResult]),
     ) {
         let mut lanes = SphereLanes::default();
+        // (one material: every lane holds its law from the start)
+        let uniform_law = self.laws.len() == 1;
+        if uniform_law {
+            (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
+        }
         for batch in touching.chunks(BATCH) {
             for (lane, &k) in batch.iter().enumerate() {
                 let k = k as usize;
                 let (a, b) = self.pair_bodies(base + k);
                 let (branch, _) = self.branch(base + k, a, b);
-                let law = &self.laws[self.law_index(a, b)];
-                lanes.load(lane, (a, b), branch, self.cell, law, slots.history[k]);
+                lanes.load(lane, (a, b), branch, self.cell, slots.history[k]);
+                if !uniform_law {
+                    lanes.set_law(lane, &self.laws[self.law_index(a, b)]);
+                }
             }
             lanes.run(self.dt, self.cell.is_some());
             for (lane, &k) in batch.iter().enumerate() {
