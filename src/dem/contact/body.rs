@@ -61,6 +61,18 @@ impl<'p> BodyConstants<'p> {
         }
     }
 
+    /// The constants of particles `range` (index 0 is `range.start`).
+    #[inline]
+    pub fn part(&self, range: std::ops::Range<usize>) -> Self {
+        BodyConstants {
+            radius: &self.radius[range.clone()],
+            mass: &self.mass[range.clone()],
+            material: &self.material[range.clone()],
+            shape: &self.shape[range.clone()],
+            fixed: &self.fixed[range],
+        }
+    }
+
     /// The record of particle i at position x, velocity v and angular
     /// velocity ω.
     #[inline]

@@ -125,11 +125,13 @@ pub fn kick_watched(
             kick_chunk(&factors, chunk, accelerations);
             // (a plain loop without a branch per particle until one is found)
             let x = &position[base..base + v.len()];
-            let flagged = |k: usize| is_bad(&x[k], &v[k], &w[k]);
-            if !(0..v.len()).fold(false, |any, k| any | flagged(k)) {
+            let states = || x.iter().zip(v.iter()).zip(w.iter());
+            if !states().fold(false, |any, ((x, v), w)| any | is_bad(x, v, w)) {
                 return None;
             }
-            (0..v.len()).find(|&k| flagged(k)).map(|k| base + k)
+            states()
+                .position(|((x, v), w)| is_bad(x, v, w))
+                .map(|k| base + k)
         })
         .min()
 }
@@ -306,8 +308,10 @@ pub fn drift_watched(
         .map(|(c, ((((x, q), v), w), bodies))| {
             let base = c * CHUNK;
             drift_chunk(x, q, v, w, dt);
+            // (the chunk's constants sliced once, not indexed per particle)
+            let constants = constants.part(base..base + x.len());
             for (k, body) in bodies.iter_mut().enumerate() {
-                *body = constants.body(base + k, &x[k], &v[k], &w[k]);
+                *body = constants.body(k, &x[k], &v[k], &w[k]);
             }
             let reference = reference.get(base..base + x.len()).unwrap_or(&[]);
             // (a plain loop without a branch per particle)
