@@ -546,7 +546,9 @@ impl DemSystem {
         } else {
             None
         };
-        let p = &self.particles;
+        // (the pair loop's body records, current here, hold what a wall
+        // contact reads of its particle in one place)
+        let bodies = &self.bodies;
         let poses = &self.poses;
         let walls = &self.walls;
         let n_materials = self.materials.len();
@@ -572,7 +574,7 @@ impl DemSystem {
                     if near | *touching == 0 {
                         continue;
                     }
-                    let sphere = p.is_sphere(i);
+                    let body = &bodies[i];
                     let mut mask = 0u64;
                     for (w, wall) in walls.iter().enumerate() {
                         // (a wall neither near nor touched has no contact
@@ -581,8 +583,8 @@ impl DemSystem {
                             continue;
                         }
                         let slot = offset * n_walls + w;
-                        let geometry = if sphere {
-                            sphere_wall(p, i, wall)
+                        let geometry = if body.sphere {
+                            sphere_wall(body, wall)
                         } else {
                             ellipsoid_wall(&poses[i], wall)
                         };
@@ -596,23 +598,23 @@ impl DemSystem {
                         mask |= wall_bit(w);
                         // Body A = particle, body B = wall; normal from A to B.
                         let n = -wall.normal;
-                        let velocity_particle = p.velocity[i] + p.angular_velocity[i].cross(&arm);
+                        let velocity_particle = body.velocity + body.angular_velocity.cross(&arm);
                         let kinematics = ContactKinematics {
                             overlap,
                             normal: n,
                             relative_velocity: wall.velocity_at(&point) - velocity_particle,
                             radius_effective,
-                            mass_effective: p.mass[i],
+                            mass_effective: body.mass,
                             previous_overlap: result[slot].overlap,
                         };
-                        let law = &laws[w * n_materials + p.material[i]];
+                        let law = &laws[w * n_materials + body.material as usize];
                         let contact = QueuedWallContact {
                             slot,
                             overlap,
                             point,
                             arm,
                             normal: n,
-                            mass: p.mass[i],
+                            mass: body.mass,
                         };
                         if record_energy {
                             let f = hertz_mindlin(&kinematics, law, &mut history[slot], dt);
@@ -1024,11 +1026,11 @@ type WallGeometry = (f64, Vector3<f64>, Vector3<f64>, f64);
 
 /// Sphere against a wall: `δ = r − s`, point on the plane `x − s n`, `R* = r`.
 #[inline]
-fn sphere_wall(p: &Particles, i: usize, wall: &Wall) -> Option<WallGeometry> {
-    let s = wall.signed_distance(&p.position[i]);
-    let overlap = p.radius[i] - s;
+fn sphere_wall(body: &ContactBody, wall: &Wall) -> Option<WallGeometry> {
+    let s = wall.signed_distance(&body.position);
+    let overlap = body.radius - s;
     let arm = -wall.normal * s;
-    (overlap > 0.0).then(|| (overlap, p.position[i] + arm, arm, p.radius[i]))
+    (overlap > 0.0).then(|| (overlap, body.position + arm, arm, body.radius))
 }
 
 /// A particle–wall contact waiting in the law's lanes: its slot in the
