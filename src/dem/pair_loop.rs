@@ -258,6 +258,8 @@ impl PairLoop<'_> {
         (touching_slots, ended_slots): (&mut [u16; PAIR_CHUNK], &mut [u16; PAIR_CHUNK]),
     ) -> (usize, usize) {
         let len = was_touching.len();
+        // (what makes the masked indices below the plain ones)
+        assert!(len <= PAIR_CHUNK, "a chunk of {len} pairs");
         let (pair_i, pair_j) = (
             &self.pair_i[base..base + len],
             &self.pair_j[base..base + len],
@@ -275,8 +277,8 @@ impl PairLoop<'_> {
             let reach = a.radius + b.radius;
             let inside = j < end;
             let touches = (branch.norm_squared() < reach * reach) & inside;
-            // (the counts stay below the chunk's length, PAIR_CHUNK, a power
-            // of two: the mask only spares the bounds check)
+            // (a count is at most k here, below len ≤ PAIR_CHUNK, a power of
+            // two: the mask only spares the bounds check)
             touching_slots[touching & (PAIR_CHUNK - 1)] = k as u16;
             touching += touches as usize;
             ended_slots[ended & (PAIR_CHUNK - 1)] = k as u16;

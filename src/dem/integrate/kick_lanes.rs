@@ -85,10 +85,20 @@ pub fn translation_kick(
     v * k.decay + (f * (1.0 / m) + k.gravity) * k.gain
 }
 
-/// Eq. (29) for a free sphere: `v_{n+1/2}` ([`translation_kick`]) and
-/// `ω_{n+1/2}` from the half-step velocities `v`, `w` before, the force
-/// `f` (N) and torque `t` (N m), the mass `m` (kg) and principal moments
-/// (kg m²).
+/// Eq. (29) for a sphere's rotation (isotropic inertia, no gyroscopic
+/// term): `ω_{n+1/2}` from `ω_{n−1/2}` = `w`, the torque `t` (N m) and the
+/// principal moments (kg m²).
+#[inline(always)]
+pub fn spin_kick(
+    k: &KickFactors,
+    w: &Vector3<f64>,
+    t: &Vector3<f64>,
+    inertia: &Vector3<f64>,
+) -> Vector3<f64> {
+    w * k.decay + t.component_div(inertia) * k.gain
+}
+
+/// Eq. (29) for a free sphere: [`translation_kick`] and [`spin_kick`].
 #[inline(always)]
 pub fn sphere_kick(
     k: &KickFactors,
@@ -97,8 +107,7 @@ pub fn sphere_kick(
     m: f64,
     inertia: &Vector3<f64>,
 ) -> (Vector3<f64>, Vector3<f64>) {
-    let w_new = w * k.decay + t.component_div(inertia) * k.gain;
-    (translation_kick(k, v, f, m), w_new)
+    (translation_kick(k, v, f, m), spin_kick(k, w, t, inertia))
 }
 
 /// The kick of particle `p` of the chunk; its accelerations when
@@ -117,7 +126,7 @@ pub fn kick_particle(k: &KickFactors, c: &mut KickChunk<'_>, p: usize, accelerat
     let v_new = translation_kick(k, &v, f, c.mass[p]);
     let w_new = match c.shape[p] {
         ParticleShape::Sphere => {
-            let (_, w_new) = sphere_kick(k, (&v, &w), (f, t), c.mass[p], &c.inertia[p]);
+            let w_new = spin_kick(k, &w, t, &c.inertia[p]);
             if accelerations {
                 c.angular_acceleration[p] = (w_new - w) * k.inv_dt;
             }
