@@ -4,7 +4,7 @@
 //! parameter (structure of arrays, so that a loop over the lanes
 //! vectorises).
 
-use super::contact::hertz_mindlin::ContactForce;
+use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
 use super::material::PairLaw;
 use nalgebra::Vector3;
 
@@ -106,4 +106,24 @@ impl<const N: usize> ForceColumns<N> {
         self.tangential_force[lane] = f.tangential_force;
         self.normal_stiffness[lane] = f.normal_stiffness;
     }
+}
+
+/// Hertz–Mindlin (`contact::hertz_mindlin`) on lane `lane` of a batch: the
+/// contact's kinematics `kinematics`, its law from `law`, its tangential
+/// spring in `spring` advanced in place, time step `dt` (s); the answer
+/// stored in `out` and returned. The law step of every lane batch.
+#[inline(always)]
+pub fn hertz_mindlin_on_lane<const N: usize>(
+    lane: usize,
+    kinematics: &ContactKinematics,
+    (law, spring): (&LawColumns<N>, &mut Columns3<N>),
+    out: &mut ForceColumns<N>,
+    dt: f64,
+) -> ContactForce {
+    let law = law.get(lane);
+    let mut lane_spring = get(spring, lane);
+    let f = hertz_mindlin(kinematics, &law, &mut lane_spring, dt);
+    put(spring, lane, lane_spring);
+    out.put(lane, &f);
+    f
 }

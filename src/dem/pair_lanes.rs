@@ -13,7 +13,7 @@
 //! instruction — and the scatter writes each contact's result to its slot.
 //!
 //! The loop body is the scalar code of the other paths
-//! ([`overlapping_spheres`], [`sphere_geometry`], [`hertz_mindlin`]); its
+//! ([`overlapping_spheres`], [`sphere_geometry`], [`hertz_mindlin`](super::contact::hertz_mindlin::hertz_mindlin)); its
 //! few data-dependent choices (coincident centres, an empty spring, the
 //! Coulomb limit) have both sides free of side effects, so the compiler
 //! computes both and selects per lane. A lane gives the scalar path's
@@ -25,10 +25,10 @@
 
 use super::boundary::periodic::PeriodicCell;
 use super::contact::body::{effective_mass, ContactBody};
-use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
+use super::contact::hertz_mindlin::ContactKinematics;
 use super::contact::sphere::overlapping_spheres;
 use super::contact::PairResult;
-use super::lanes::{get, put, Column, Columns3, ForceColumns, LawColumns};
+use super::lanes::{get, hertz_mindlin_on_lane, put, Column, Columns3, ForceColumns, LawColumns};
 use super::material::PairLaw;
 use super::pair_loop::sphere_geometry;
 use nalgebra::Vector3;
@@ -198,14 +198,11 @@ impl SphereLanes {
                 // Only the energy audit's friction work reads it.
                 previous_overlap: 0.0,
             };
-            let law = self.law.get(lane);
-            let mut spring = get(&self.spring, lane);
-            let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
-            put(&mut self.spring, lane, spring);
+            let columns = (&self.law, &mut self.spring);
+            let f = hertz_mindlin_on_lane(lane, &kinematics, columns, &mut self.law_force, dt);
             self.overlap[lane] = g.overlap;
             put(&mut self.normal, lane, g.normal);
             put(&mut self.point, lane, g.point);
-            self.law_force.put(lane, &f);
             put(&mut self.torque_i, lane, g.arm_i.cross(&f.force));
             put(&mut self.torque_j, lane, g.arm_j.cross(&(-f.force)));
         }

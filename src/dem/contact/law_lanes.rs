@@ -3,7 +3,7 @@
 //!
 //! Each contact's kinematics, law and tangential spring are copied into
 //! the lanes component by component (structure of arrays); one loop of
-//! fixed length runs [`hertz_mindlin`] on every lane — the compiler
+//! fixed length runs [`hertz_mindlin`](super::hertz_mindlin::hertz_mindlin) on every lane — the compiler
 //! vectorises it, four contacts per instruction with AVX2 — and each lane
 //! hands back its force and new spring. A lane gives the scalar law's
 //! result bit for bit (the same IEEE operations; Rust never contracts a
@@ -12,8 +12,10 @@
 //! scalar law.
 
 use super::hertz_mindlin::ContactForce;
-use super::hertz_mindlin::{hertz_mindlin, ContactKinematics};
-use crate::dem::lanes::{get, put, Column, Columns3, ForceColumns, LawColumns};
+use super::hertz_mindlin::ContactKinematics;
+use crate::dem::lanes::{
+    get, hertz_mindlin_on_lane, put, Column, Columns3, ForceColumns, LawColumns,
+};
 use crate::dem::material::PairLaw;
 use nalgebra::Vector3;
 
@@ -158,11 +160,8 @@ impl LawLanes {
                 mass_effective: self.mass_effective[lane],
                 previous_overlap: 0.0,
             };
-            let law = self.law.get(lane);
-            let mut spring = get(&self.spring, lane);
-            let f = hertz_mindlin(&kinematics, &law, &mut spring, dt);
-            put(&mut self.spring, lane, spring);
-            self.law_force.put(lane, &f);
+            let columns = (&self.law, &mut self.spring);
+            hertz_mindlin_on_lane(lane, &kinematics, columns, &mut self.law_force, dt);
         }
     }
 
