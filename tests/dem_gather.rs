@@ -314,18 +314,32 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
     assert!(lanes == scalar, "the lanes and the scalar law differ");
 }
 
-/// Run `s` for `steps` steps, each with or without pair results (`skip`),
+/// How [`steps_then_bits`] takes its steps.
+#[derive(Clone, Copy, PartialEq)]
+enum Stepping {
+    /// `step`, one at a time.
+    Full,
+    /// `step_without_pair_results`, one at a time.
+    WithoutResults,
+    /// All in one `steps_without_pair_results` (each kick drifting on).
+    Batched,
+}
+
+/// Run `s` for `steps` steps as `stepping` says,
 /// then one ordinary step; the bits of the state and of that step's forces
 /// (particles' motion, forces, torques, accelerations, tangential springs,
-/// wall forces, contact forces), how many steps skipped the results, and the touching
-/// pairs at the end.
-fn steps_then_bits(mut s: DemSystem, steps: usize, skip: bool) -> (Vec<u64>, usize, usize) {
+/// wall forces, contact forces), how many steps skipped the results (not
+/// counted when batched), and the touching pairs at the end.
+fn steps_then_bits(mut s: DemSystem, steps: usize, stepping: Stepping) -> (Vec<u64>, usize, usize) {
     let mut skipped = 0;
+    if stepping == Stepping::Batched {
+        s.steps_without_pair_results(steps as u64).unwrap();
+    }
     for _ in 0..steps {
-        if skip {
-            s.step_without_pair_results().unwrap();
-        } else {
-            s.step().unwrap();
+        match stepping {
+            Stepping::Full => s.step().unwrap(),
+            Stepping::WithoutResults => s.step_without_pair_results().unwrap(),
+            Stepping::Batched => break,
         }
         skipped += s.contacts.results_stale as usize;
     }
@@ -372,8 +386,8 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
         s.energy.disabled = true;
         s
     };
-    let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, skip: bool, threads: usize| {
-        on_threads(threads, || steps_then_bits(make(), steps, skip))
+    let run = |make: &(dyn Fn() -> DemSystem + Sync), steps: usize, stepping, threads: usize| {
+        on_threads(threads, || steps_then_bits(make(), steps, stepping))
     };
     // 8,000 spheres in the box: enough pairs for three blocks of the
     // scattered loop (at least 4,096 pairs each, MIN_BLOCK_PAIRS)
@@ -382,24 +396,51 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
         s.energy.disabled = true;
         s
     };
+    // the packed box shaken, up to 20 m/s per component: particles move beyond
+    // half the skin (0.125 mm) within the run, so the neighbour list is
+    // rebuilt on the way (what the batched steps' drift must find out)
+    let shaken = || {
+        let mut s = packed();
+        for (k, v) in s.particles.velocity.iter_mut().enumerate() {
+            let u = |m: usize| ((3 * k + m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
+            *v = Vector3::new(u(0), u(1), u(2)) * 40.0;
+        }
+        s
+    };
     // (the lattice flies apart: 300 steps keep over 1,000 contacts)
-    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 3] = [
+    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 4] = [
         ("packed box", &packed, 1200, 300),
+        ("shaken box", &shaken, 1200, 100),
         ("lattice", &spread, 300, 1000),
         ("big box", &big, 200, 2000),
     ];
+    let mut shaken_run = shaken();
+    (0..1200).for_each(|_| shaken_run.step().unwrap());
+    let builds = shaken_run.neighbours.builds;
+    assert!(
+        builds >= 3,
+        "{builds} neighbour-list builds in the shaken box"
+    );
     let mut probe = big();
     probe.step().unwrap();
     let pairs = probe.neighbours.len();
     assert!(pairs >= 3 * 4096, "{pairs} pairs: fewer than three blocks");
     for (name, make, steps, contacts) in systems {
-        let (full, skipped_full, touching) = run(make, steps, false, 1);
-        let (lean, skipped, touching_lean) = run(make, steps, true, 1);
+        let (full, skipped_full, touching) = run(make, steps, Stepping::Full, 1);
+        let (lean, skipped, touching_lean) = run(make, steps, Stepping::WithoutResults, 1);
         for threads in [2, 3] {
-            let (lean_threads, _, _) = run(make, steps, true, threads);
+            let (lean_threads, _, _) = run(make, steps, Stepping::WithoutResults, threads);
             assert!(
                 lean_threads == lean,
                 "{name}: {threads} threads differ from one"
+            );
+        }
+        for threads in [1, 2] {
+            let (batched, _, touching_batched) = run(make, steps, Stepping::Batched, threads);
+            assert_eq!(touching_batched, touching, "{name}, {threads} threads");
+            assert!(
+                batched == full,
+                "{name}: batched steps on {threads} threads differ"
             );
         }
         assert_eq!(skipped_full, 0, "{name}");
@@ -494,10 +535,11 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
         s
     };
     let run =
-        |skip: bool, threads: usize| on_threads(threads, || steps_then_bits(make(), 800, skip));
-    let (full, _, touching) = run(false, 1);
-    let (lean, skipped, _) = run(true, 1);
-    let (lean_two, skipped_two, _) = run(true, 2);
+        |stepping, threads: usize| on_threads(threads, || steps_then_bits(make(), 800, stepping));
+    let (full, _, touching) = run(Stepping::Full, 1);
+    let (lean, skipped, _) = run(Stepping::WithoutResults, 1);
+    let (lean_two, skipped_two, _) = run(Stepping::WithoutResults, 2);
+    let (batched_two, _, _) = run(Stepping::Batched, 2);
     assert!(
         skipped >= 800 * 15 / 16 - 1,
         "{skipped} steps skipped the results"
@@ -509,6 +551,10 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
     assert!(touching > 100, "{touching} touching pairs");
     assert!(full == lean, "one thread: the trajectories differ");
     assert!(full == lean_two, "two threads: the trajectories differ");
+    assert!(
+        full == batched_two,
+        "batched on two threads: the trajectories differ"
+    );
 }
 
 /// The explicit-stability sums (`stability::stability_sums`) are, bit for
@@ -618,7 +664,17 @@ fn the_first_bad_particle_is_named_for_any_thread_count() {
             if nan {
                 s.particles.velocity[1234].y = f64::NAN;
             }
-            s.step().expect_err("a bad particle").to_string()
+            let s_before = s.clone();
+            let stepped = s.step().expect_err("a bad particle").to_string();
+            // (the batched steps find it in their first kick, whose chunk
+            // then is not drifted: the message is the same)
+            let mut batched = s_before;
+            let batched = batched
+                .steps_without_pair_results(3)
+                .expect_err("a bad particle")
+                .to_string();
+            assert_eq!(batched, stepped, "{threads} threads");
+            stepped
         })
     };
     for threads in [1, 2] {

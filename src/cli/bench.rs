@@ -191,9 +191,7 @@ fn time_steps(system: &mut DemSystem, steps: u64) -> Result<Timing> {
     // (the bench reads no contact result, only the touching flags; on
     // several threads the others wait busily between the step's parallel
     // phases instead of falling asleep: `dem::workers`)
-    crate::dem::workers::keep_awake(|| {
-        (0..steps).try_for_each(|_| system.step_without_pair_results())
-    })?;
+    crate::dem::workers::keep_awake(|| system.steps_without_pair_results(steps))?;
     let wall_s = start.elapsed().as_secs_f64();
     let n = system.particles.len();
     Ok(Timing {

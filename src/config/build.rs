@@ -592,6 +592,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         bodies: Vec::new(),
         gather_scratch: Default::default(),
         drift_pending: false,
+        drifted_ahead: None,
         accelerations_stale: false,
         domain,
         energy_budget: 0.0,

@@ -233,8 +233,13 @@ impl Scenario {
                         reason: "evaluated the given configuration (steps = 0)".into(),
                     });
                 }
-                for n in 0..*steps {
+                let mut n = 0;
+                while n < *steps {
+                    let unread = unread_steps(system, &[output_every], *steps - n - 1);
+                    system.steps_without_pair_results(unread)?;
+                    n += unread;
                     step_and_observe(system, observe, n + 1 == *steps)?;
+                    n += 1;
                 }
                 ScenarioOutcome {
                     steps: *steps,
@@ -247,10 +252,16 @@ impl Scenario {
                 check_every,
             } => {
                 let mut reason = format!("reached max_steps = {max_steps} before settling");
-                for n in 0..*max_steps {
+                let mut n = 0;
+                while n < *max_steps {
+                    let periods = [output_every, *check_every];
+                    let unread = unread_steps(system, &periods, *max_steps - n - 1);
+                    system.steps_without_pair_results(unread)?;
+                    n += unread;
                     let next = system.step + system.drift_pending as u64;
                     let read = n + 1 == *max_steps || next.is_multiple_of(*check_every);
                     step_and_observe(system, observe, read)?;
+                    n += 1;
                     if system.step.is_multiple_of(*check_every) {
                         if let Some(ratio) = system.unbalanced_force_ratio() {
                             if ratio < *settle_ratio {
@@ -342,6 +353,22 @@ impl Scenario {
         }
         Ok(outcome)
     }
+}
+
+/// How many steps from the next one on nobody reads (at most `limit`):
+/// those ending at a step number that is a multiple of none of `periods`
+/// (the output and check intervals). They can run as one batch
+/// ([`DemSystem::steps_without_pair_results`]), each kick drifting on.
+fn unread_steps(system: &DemSystem, periods: &[u64], limit: u64) -> u64 {
+    let next = system.step + system.drift_pending as u64;
+    let to_next_read = |period: u64| {
+        let period = period.max(1);
+        (period - next % period) % period
+    };
+    periods
+        .iter()
+        .map(|&p| to_next_read(p))
+        .fold(limit, u64::min)
 }
 
 /// The driven wall's speed (m/s) and the initial specimen height h₀ (m),

@@ -6,6 +6,9 @@
 //! uses v_{n−1/2}), then kick the velocities to n+1/2 (eq. 29). After a step
 //! the state is *at the force instant n*: positions, forces and
 //! accelerations belong to step n, which is when stresses are evaluated.
+//! A run of steps that nobody reads in between
+//! (`steps_without_pair_results`) does each kick and the next step's drift
+//! in one pass over the particles, chunk by chunk, with the same bits.
 //!
 //! Shapes: a sphere–sphere pair takes the exact sphere fast path; a pair
 //! with an ellipsoid goes through `cached_contact`: the cheap rejection of
@@ -92,6 +95,11 @@ pub struct DemSystem {
     pub gather_scratch: GatherScratch,
     /// The kick of the current step is done and its drift is still due.
     pub drift_pending: bool,
+    /// The last kick already drifted the particles to the next step
+    /// (inside [`DemSystem::steps_without_pair_results`]): what that drift
+    /// found out, for the next step, which then only moves the walls.
+    #[serde(skip)]
+    pub(crate) drifted_ahead: Option<Drifted>,
     /// The last kick left the accelerations of its step unwritten (a step
     /// without pair results and without the energy audit, whose state at
     /// the force instant nobody reads): `particles.acceleration` and
@@ -168,8 +176,23 @@ impl DemSystem {
 
     /// Advance one time step (see the module doc).
     pub fn step(&mut self) -> Result<()> {
+        self.advance(false)
+    }
+
+    /// One step; with `drift_ahead` (the caller's promise that the next
+    /// call is another step and nothing of the particles is read or
+    /// changed before it) the kick drifts each chunk on to the next step
+    /// right away (`integrate::kick_and_drift_watched`), where the fused
+    /// pass applies (open space, no energy audit), and the next step
+    /// starts from that drift instead of its own.
+    fn advance(&mut self, drift_ahead: bool) -> Result<()> {
         let mut drifted = Drifted::default();
-        if self.drift_pending {
+        if let Some(ahead) = self.drifted_ahead.take() {
+            drifted = ahead;
+            self.move_walls();
+            self.step += 1;
+            self.time += self.dt;
+        } else if self.drift_pending {
             match &mut self.periodic {
                 Some(cell) => {
                     let centre = cell.centre();
@@ -207,17 +230,46 @@ impl DemSystem {
         let bounds = self.state_bounds();
         // (the energy audit reads the velocities at the force instant)
         let skip_accelerations = self.gather_scratch.skip_pair_results && self.energy.disabled;
-        let bad = integrate::kick_watched(
-            &mut self.particles,
-            (self.gravity, self.background_damping, self.dt),
-            !skip_accelerations,
-            |x, v, w| bounds.is_bad(x, v, w),
-        );
+        let kick = (self.gravity, self.background_damping, self.dt);
+        let is_bad = |x: &_, v: &_, w: &_| bounds.is_bad(x, v, w);
+        let bad = if drift_ahead && self.periodic.is_none() && self.energy.disabled {
+            let n = self.particles.len();
+            let watch = self.neighbours.displacement_watch(n);
+            let (bad, moved) = integrate::kick_and_drift_watched(
+                &mut self.particles,
+                kick,
+                !skip_accelerations,
+                is_bad,
+                watch.as_ref(),
+                &mut self.bodies,
+            );
+            self.drifted_ahead = Some(Drifted {
+                moved_beyond_skin: watch.map(|_| moved),
+                bodies_current: true,
+            });
+            bad
+        } else {
+            integrate::kick_watched(&mut self.particles, kick, !skip_accelerations, is_bad)
+        };
         self.accelerations_stale = skip_accelerations;
         self.drift_pending = true;
         self.update_energy_audit();
         self.account_boundary_work();
         self.check_state(bad)
+    }
+
+    /// `count` times [`step_without_pair_results`](Self::step_without_pair_results),
+    /// the same bits, with each kick but the last drifting its particles
+    /// on to the next step in the same pass (nothing reads them in
+    /// between): one pass over the particles per step instead of two.
+    pub fn steps_without_pair_results(&mut self, count: u64) -> Result<()> {
+        self.gather_scratch.skip_pair_results = true;
+        let outcome = (0..count).try_for_each(|k| self.advance(k + 1 < count));
+        self.gather_scratch.skip_pair_results = false;
+        if outcome.is_err() {
+            self.drifted_ahead = None;
+        }
+        outcome
     }
 
     /// [`step`](Self::step) for a caller that reads no pair result after
@@ -970,8 +1022,8 @@ pub struct GatherScratch {
 /// What the drift of a step found out for its force evaluation
 /// (`integrate::drift_watched`); nothing (`default`) when there was no
 /// drift or it could not tell.
-#[derive(Clone, Copy, Default)]
-struct Drifted {
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Drifted {
     /// Some particle moved beyond the neighbour list's bound, when the
     /// drift could tell (open space, a current list).
     moved_beyond_skin: Option<bool>,
@@ -1171,6 +1223,7 @@ impl DemSystem {
             bodies: Vec::new(),
             gather_scratch: GatherScratch::default(),
             drift_pending: false,
+            drifted_ahead: None,
             accelerations_stale: false,
             domain: (
                 lower - Vector3::repeat(margin),

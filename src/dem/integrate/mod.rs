@@ -51,7 +51,7 @@
 //! De Saxcé = modified Nicotᵀ needs exactly this).
 
 use super::contact::body::{BodyConstants, ContactBody};
-use super::particles::Particles;
+use super::particles::{ParticleShape, Particles};
 use super::shape::rotated_diagonal;
 use kick_lanes::{kick_chunk, KickChunk, KickFactors};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
@@ -85,6 +85,54 @@ pub fn kick_watched(
     is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
 ) -> Option<usize> {
     let factors = KickFactors::new(gravity, alpha, dt);
+    let (reads, _, m) = split_for_kick(particles);
+    let (position, orientation) = (&*m.position, &*m.orientation);
+    state_chunks(
+        m.velocity,
+        m.angular_velocity,
+        m.acceleration,
+        m.angular_acceleration,
+    )
+    .enumerate()
+    .filter_map(|(c, (v, w, a, alpha_dot))| {
+        let particles = c * CHUNK..c * CHUNK + v.len();
+        let base = particles.start;
+        let state = (&mut *v, &mut *w, a, alpha_dot);
+        let chunk = reads.chunk(particles.clone(), state, &orientation[particles]);
+        kick_chunk(&factors, chunk, accelerations);
+        first_bad(&position[base..base + v.len()], v, w, &is_bad).map(|k| base + k)
+    })
+    .min()
+}
+
+/// v, ω, a and dω/dt in chunks of [`CHUNK`] particles, in parallel.
+fn state_chunks<'a>(
+    velocity: &'a mut [Vector3<f64>],
+    angular_velocity: &'a mut [Vector3<f64>],
+    acceleration: &'a mut [Vector3<f64>],
+    angular_acceleration: &'a mut [Vector3<f64>],
+) -> impl IndexedParallelIterator<Item = KickState<'a>> {
+    velocity
+        .par_chunks_mut(CHUNK)
+        .zip(angular_velocity.par_chunks_mut(CHUNK))
+        .zip(acceleration.par_chunks_mut(CHUNK))
+        .zip(angular_acceleration.par_chunks_mut(CHUNK))
+        .map(|(((v, w), a), alpha_dot)| (v, w, a, alpha_dot))
+}
+
+/// The arrays the kick (and the drift after it) update.
+struct KickArrays<'p> {
+    position: &'p mut [Vector3<f64>],
+    velocity: &'p mut [Vector3<f64>],
+    angular_velocity: &'p mut [Vector3<f64>],
+    acceleration: &'p mut [Vector3<f64>],
+    angular_acceleration: &'p mut [Vector3<f64>],
+    orientation: &'p mut [UnitQuaternion<f64>],
+}
+
+/// The particle arrays as the kick and the drift after it use them:
+/// what the kick reads, the body records' constants, what they update.
+fn split_for_kick(p: &mut Particles) -> (KickReads<'_>, BodyConstants<'_>, KickArrays<'_>) {
     let Particles {
         position,
         velocity,
@@ -98,42 +146,160 @@ pub fn kick_watched(
         orientation,
         shape,
         fixed,
+        radius,
+        material,
         ..
-    } = particles;
-    velocity
-        .par_chunks_mut(CHUNK)
-        .zip(angular_velocity.par_chunks_mut(CHUNK))
-        .zip(acceleration.par_chunks_mut(CHUNK))
-        .zip(angular_acceleration.par_chunks_mut(CHUNK))
-        .enumerate()
-        .filter_map(|(c, (((v, w), a), alpha_dot))| {
-            let particles = c * CHUNK..c * CHUNK + v.len();
-            let base = particles.start;
-            let chunk = KickChunk {
-                velocity: &mut *v,
-                angular_velocity: &mut *w,
-                acceleration: a,
-                angular_acceleration: alpha_dot,
-                force: &force[particles.clone()],
-                torque: &torque[particles.clone()],
-                mass: &mass[particles.clone()],
-                inertia: &inertia[particles.clone()],
-                orientation: &orientation[particles.clone()],
-                shape: &shape[particles.clone()],
-                fixed: &fixed[particles],
-            };
-            kick_chunk(&factors, chunk, accelerations);
-            // (a plain loop without a branch per particle until one is found)
-            let x = &position[base..base + v.len()];
-            let states = || x.iter().zip(v.iter()).zip(w.iter());
-            if !states().fold(false, |any, ((x, v), w)| any | is_bad(x, v, w)) {
-                return None;
-            }
-            states()
-                .position(|((x, v), w)| is_bad(x, v, w))
-                .map(|k| base + k)
-        })
-        .min()
+    } = p;
+    let reads = KickReads {
+        force,
+        torque,
+        mass,
+        inertia,
+        shape,
+        fixed,
+    };
+    let constants = BodyConstants {
+        radius,
+        mass,
+        material,
+        shape,
+        fixed,
+    };
+    let moving = KickArrays {
+        position,
+        velocity,
+        angular_velocity,
+        acceleration,
+        angular_acceleration,
+        orientation,
+    };
+    (reads, constants, moving)
+}
+
+/// What the kick reads of every particle besides its state.
+struct KickReads<'p> {
+    force: &'p [Vector3<f64>],
+    torque: &'p [Vector3<f64>],
+    mass: &'p [f64],
+    inertia: &'p [Vector3<f64>],
+    shape: &'p [ParticleShape],
+    fixed: &'p [bool],
+}
+
+impl KickReads<'_> {
+    /// The kick's view of particles `range`: their velocities ω and
+    /// accelerations `(v, ω, a, dω/dt)` to update, their orientations.
+    #[inline]
+    fn chunk<'a>(
+        &'a self,
+        range: std::ops::Range<usize>,
+        (velocity, angular_velocity, acceleration, angular_acceleration): KickState<'a>,
+        orientation: &'a [UnitQuaternion<f64>],
+    ) -> KickChunk<'a> {
+        KickChunk {
+            velocity,
+            angular_velocity,
+            acceleration,
+            angular_acceleration,
+            force: &self.force[range.clone()],
+            torque: &self.torque[range.clone()],
+            mass: &self.mass[range.clone()],
+            inertia: &self.inertia[range.clone()],
+            orientation,
+            shape: &self.shape[range.clone()],
+            fixed: &self.fixed[range],
+        }
+    }
+}
+
+/// A chunk's v, ω, a and dω/dt, as the kick updates them.
+type KickState<'a> = (
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+    &'a mut [Vector3<f64>],
+);
+
+/// The state check of a kicked chunk: the first particle (index in the
+/// chunk) whose position x and new velocities v, ω `is_bad` flags.
+#[inline]
+fn first_bad(
+    x: &[Vector3<f64>],
+    v: &[Vector3<f64>],
+    w: &[Vector3<f64>],
+    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool,
+) -> Option<usize> {
+    // (a plain loop without a branch per particle until one is found)
+    let states = || x.iter().zip(v.iter()).zip(w.iter());
+    if !states().fold(false, |any, ((x, v), w)| any | is_bad(x, v, w)) {
+        return None;
+    }
+    states().position(|((x, v), w)| is_bad(x, v, w))
+}
+
+/// [`kick_watched`] and then, chunk by chunk while the chunk's state is
+/// still in the cache, the next step's [`drift_watched`] (dt is both
+/// steps' time step): the same arithmetic in the same order per particle
+/// as the two passes one after the other, so the same bits, with one
+/// pass over the particles instead of two (their velocities, positions
+/// and orientations read from memory once per step, not twice). For a
+/// caller that neither reads nor changes anything of the particles
+/// between the kick and the next drift (`DemSystem::steps_without_pair_results`).
+/// Returns the first particle the state check flags, and whether some
+/// particle has moved beyond the watch's bound. A chunk with a flagged
+/// particle is not drifted (the message about that particle reports
+/// the state the check saw).
+pub fn kick_and_drift_watched(
+    particles: &mut Particles,
+    (gravity, alpha, dt): (Vector3<f64>, f64, f64),
+    accelerations: bool,
+    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
+    watch: Option<&DisplacementWatch>,
+    bodies: &mut Vec<ContactBody>,
+) -> (Option<usize>, bool) {
+    let factors = KickFactors::new(gravity, alpha, dt);
+    let (reads, constants, m) = split_for_kick(particles);
+    bodies.resize(m.position.len(), ContactBody::default());
+    let watch = watch.map_or((&[][..], f64::INFINITY), |w| (w.reference, w.limit_squared));
+    state_chunks(
+        m.velocity,
+        m.angular_velocity,
+        m.acceleration,
+        m.angular_acceleration,
+    )
+    .zip(m.position.par_chunks_mut(CHUNK))
+    .zip(m.orientation.par_chunks_mut(CHUNK))
+    .zip(bodies.par_chunks_mut(CHUNK))
+    .enumerate()
+    .map(|(c, ((((v, w, a, alpha_dot), x), q), bodies))| {
+        let particles = c * CHUNK..c * CHUNK + v.len();
+        let base = particles.start;
+        let state = (&mut *v, &mut *w, a, alpha_dot);
+        kick_chunk(
+            &factors,
+            reads.chunk(particles.clone(), state, q),
+            accelerations,
+        );
+        if let Some(k) = first_bad(x, v, w, &is_bad) {
+            return (Some(base + k), false);
+        }
+        let constants = constants.part(particles);
+        let chunk = DriftChunk {
+            position: x,
+            orientation: q,
+            velocity: v,
+            angular_velocity: w,
+            bodies,
+        };
+        (
+            None,
+            drift_chunk_watched(chunk, dt, &constants, watch, base),
+        )
+    })
+    .reduce(
+        || (None, false),
+        |a, b| (a.0.into_iter().chain(b.0).min(), a.1 | b.1),
+    )
 }
 
 /// The inertia of one body at orientation q_n in the global frame.
@@ -307,19 +473,55 @@ pub fn drift_watched(
         .enumerate()
         .map(|(c, ((((x, q), v), w), bodies))| {
             let base = c * CHUNK;
-            drift_chunk(x, q, v, w, dt);
             // (the chunk's constants sliced once, not indexed per particle)
             let constants = constants.part(base..base + x.len());
-            for (k, body) in bodies.iter_mut().enumerate() {
-                *body = constants.body(k, &x[k], &v[k], &w[k]);
-            }
-            let reference = reference.get(base..base + x.len()).unwrap_or(&[]);
-            // (a plain loop without a branch per particle)
-            x.iter().zip(reference).fold(false, |moved, (x, x0)| {
-                moved | ((x - x0).norm_squared() > limit_squared)
-            })
+            let chunk = DriftChunk {
+                position: x,
+                orientation: q,
+                velocity: v,
+                angular_velocity: w,
+                bodies,
+            };
+            drift_chunk_watched(chunk, dt, &constants, (reference, limit_squared), base)
         })
         .reduce(|| false, |a, b| a | b)
+}
+
+/// The particles of one chunk as the watched drift sees them: the state
+/// it moves and the body records it writes.
+struct DriftChunk<'a> {
+    position: &'a mut [Vector3<f64>],
+    orientation: &'a mut [UnitQuaternion<f64>],
+    velocity: &'a [Vector3<f64>],
+    angular_velocity: &'a [Vector3<f64>],
+    bodies: &'a mut [ContactBody],
+}
+
+/// The drift of the chunk of particles from index `base` on (`c`, and
+/// the chunk's `constants`), its body records written, and whether one of
+/// them has moved beyond the bound of `(reference, limit_squared)` (the
+/// reference positions of all particles, or none).
+#[inline]
+fn drift_chunk_watched(
+    c: DriftChunk<'_>,
+    dt: f64,
+    constants: &BodyConstants,
+    (reference, limit_squared): (&[Vector3<f64>], f64),
+    base: usize,
+) -> bool {
+    let (x, v, w) = (c.position, c.velocity, c.angular_velocity);
+    drift_chunk(x, c.orientation, v, w, dt);
+    // (everything sliced to the chunk's length: no bounds check per particle)
+    let n = x.len();
+    let (bodies, v, w, constants) = (&mut c.bodies[..n], &v[..n], &w[..n], constants.part(0..n));
+    for (k, body) in bodies.iter_mut().enumerate() {
+        *body = constants.body(k, &x[k], &v[k], &w[k]);
+    }
+    let reference = reference.get(base..base + x.len()).unwrap_or(&[]);
+    // (a plain loop without a branch per particle)
+    x.iter().zip(reference).fold(false, |moved, (x, x0)| {
+        moved | ((x - x0).norm_squared() > limit_squared)
+    })
 }
 
 /// The drift in a periodic cell deformed over the step by the map
