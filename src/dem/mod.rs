@@ -14,6 +14,8 @@ pub mod material;
 pub mod packing;
 pub(crate) mod pair_lanes;
 pub(crate) mod pair_loop;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod pair_sieve;
 pub mod particles;
 pub mod scenario;
 pub mod shape;

@@ -32,6 +32,8 @@ use super::ellipsoid::lanes::EllipsoidLanes;
 use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
 use super::pair_lanes::{SphereLanes, BATCH};
+#[cfg(target_arch = "x86_64")]
+use super::pair_sieve;
 use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -264,9 +266,25 @@ impl PairLoop<'_> {
             &self.pair_i[base..base + len],
             &self.pair_j[base..base + len],
         );
-        let (mut touching, mut ended) = (0, 0);
-        for (k, ((&i, &j), &was_touching)) in
-            pair_i.iter().zip(pair_j).zip(was_touching).enumerate()
+        // In open space on a CPU with AVX2, four pairs at a time up to the
+        // last few (`pair_sieve`), with the same outcome for every pair.
+        #[cfg(target_arch = "x86_64")]
+        let (mut touching, mut ended, start) = if !PERIODIC && pair_sieve::has_avx2() {
+            let pairs = (pair_i, pair_j, was_touching);
+            let lists = (&mut *touching_slots, &mut *ended_slots);
+            // SAFETY: the CPU has AVX2, checked on the line above.
+            unsafe { pair_sieve::sieve_avx2(self.bodies, pairs, end, lists) }
+        } else {
+            (0, 0, 0)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let (mut touching, mut ended, start) = (0, 0, 0);
+        for (k, ((&i, &j), &was_touching)) in pair_i
+            .iter()
+            .zip(pair_j)
+            .zip(was_touching)
+            .enumerate()
+            .skip(start)
         {
             let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
             let branch = if PERIODIC {
