@@ -120,7 +120,7 @@ fn state_chunks<'a>(
         .map(|(((v, w), a), alpha_dot)| (v, w, a, alpha_dot))
 }
 
-/// The arrays the kick (and the drift after it) update.
+/// The arrays the kick and the drift update.
 struct KickArrays<'p> {
     position: &'p mut [Vector3<f64>],
     velocity: &'p mut [Vector3<f64>],
@@ -130,8 +130,8 @@ struct KickArrays<'p> {
     orientation: &'p mut [UnitQuaternion<f64>],
 }
 
-/// The particle arrays as the kick and the drift after it use them:
-/// what the kick reads, the body records' constants, what they update.
+/// The particle arrays as the kick and the drift use them: what the kick
+/// reads, the body records' constants, what the two update.
 fn split_for_kick(p: &mut Particles) -> (KickReads<'_>, BodyConstants<'_>, KickArrays<'_>) {
     let Particles {
         position,
@@ -283,7 +283,6 @@ pub fn kick_and_drift_watched(
         if let Some(k) = first_bad(x, v, w, &is_bad) {
             return (Some(base + k), false);
         }
-        let constants = constants.part(particles);
         let chunk = DriftChunk {
             position: x,
             orientation: q,
@@ -291,6 +290,7 @@ pub fn kick_and_drift_watched(
             angular_velocity: w,
             bodies,
         };
+        let constants = constants.part(particles);
         (
             None,
             drift_chunk_watched(chunk, dt, &constants, watch, base),
@@ -442,48 +442,31 @@ pub fn drift_watched(
     watch: Option<&DisplacementWatch>,
     bodies: &mut Vec<ContactBody>,
 ) -> bool {
-    let Particles {
-        position,
-        velocity,
-        orientation,
-        angular_velocity,
-        radius,
-        mass,
-        material,
-        shape,
-        fixed,
-        ..
-    } = particles;
-    let constants = BodyConstants {
-        radius,
-        mass,
-        material,
-        shape,
-        fixed,
-    };
-    bodies.resize(position.len(), ContactBody::default());
-    let reference = watch.map_or(&[][..], |w| w.reference);
-    let limit_squared = watch.map_or(f64::INFINITY, |w| w.limit_squared);
-    position
+    let (_, constants, m) = split_for_kick(particles);
+    bodies.resize(m.position.len(), ContactBody::default());
+    let watch = watch.map_or((&[][..], f64::INFINITY), |w| (w.reference, w.limit_squared));
+    m.position
         .par_chunks_mut(CHUNK)
-        .zip(orientation.par_chunks_mut(CHUNK))
-        .zip(velocity.par_chunks(CHUNK))
-        .zip(angular_velocity.par_chunks(CHUNK))
+        .zip(m.orientation.par_chunks_mut(CHUNK))
+        .zip(m.velocity.par_chunks(CHUNK))
+        .zip(m.angular_velocity.par_chunks(CHUNK))
         .zip(bodies.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(c, ((((x, q), v), w), bodies))| {
-            let base = c * CHUNK;
-            // (the chunk's constants sliced once, not indexed per particle)
-            let constants = constants.part(base..base + x.len());
-            let chunk = DriftChunk {
-                position: x,
-                orientation: q,
-                velocity: v,
-                angular_velocity: w,
-                bodies,
-            };
-            drift_chunk_watched(chunk, dt, &constants, (reference, limit_squared), base)
-        })
+        .map(
+            |(c, ((((position, orientation), velocity), angular_velocity), bodies))| {
+                let base = c * CHUNK;
+                // (the chunk's constants sliced once, not indexed per particle)
+                let constants = constants.part(base..base + position.len());
+                let chunk = DriftChunk {
+                    position,
+                    orientation,
+                    velocity,
+                    angular_velocity,
+                    bodies,
+                };
+                drift_chunk_watched(chunk, dt, &constants, watch, base)
+            },
+        )
         .reduce(|| false, |a, b| a | b)
 }
 
