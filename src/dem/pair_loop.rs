@@ -10,9 +10,9 @@
 //! coin falls, so a branch there is mispredicted half the time); in open
 //! space on a CPU with AVX2 it takes four pairs at a time (`pair_sieve`).
 //! Pass 2 runs the exact sphere geometry and the contact law on the
-//! touching pairs, and clears the ended ones; without the energy audit it runs them
-//! in SIMD lanes (`pair_lanes`), with it one contact at a time (the audit
-//! keeps more of each contact), with the same bits. With ellipsoids the
+//! touching pairs, and clears the ended ones; without the energy audit it
+//! runs them in SIMD lanes (`pair_lanes`), with it one contact at a time
+//! (the audit keeps more of each contact), with the same bits. With ellipsoids the
 //! chunk is taken a window at a time: the window's pairs that touched at
 //! the last step first run the common path of the narrow phase in SIMD
 //! lanes (`ellipsoid::lanes`), then every pair in list order gets its

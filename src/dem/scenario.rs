@@ -200,7 +200,7 @@ impl Scenario {
                                     observe: &mut dyn FnMut(&DemSystem) -> Result<()>,
                                     read: bool|
          -> Result<()> {
-            let next = system.step + system.drift_pending as u64;
+            let next = system.next_step();
             if read || next.is_multiple_of(output_every) {
                 system.step()?;
             } else {
@@ -258,7 +258,7 @@ impl Scenario {
                     let unread = unread_steps(system, &periods, *max_steps - n - 1);
                     system.steps_without_pair_results(unread)?;
                     n += unread;
-                    let next = system.step + system.drift_pending as u64;
+                    let next = system.next_step();
                     let read = n + 1 == *max_steps || next.is_multiple_of(*check_every);
                     step_and_observe(system, observe, read)?;
                     n += 1;
@@ -360,7 +360,7 @@ impl Scenario {
 /// (the output and check intervals). They can run as one batch
 /// ([`DemSystem::steps_without_pair_results`]), each kick drifting on.
 fn unread_steps(system: &DemSystem, periods: &[u64], limit: u64) -> u64 {
-    let next = system.step + system.drift_pending as u64;
+    let next = system.next_step();
     let to_next_read = |period: u64| {
         let period = period.max(1);
         (period - next % period) % period

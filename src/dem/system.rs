@@ -34,7 +34,7 @@ use super::contact::law_lanes::{LaneForce, LawLanes, LAW_LANES};
 use super::contact::{ContactEnergy, PairContacts, PairResult};
 use super::ellipsoid::{ellipsoid_plane_contact, EllipsoidPose};
 use super::energy::EnergyAudit;
-use super::integrate;
+use super::integrate::{self, DisplacementWatch};
 use super::material::{Material, PairLaw};
 use super::pair_loop::PairLoop;
 use super::particles::{ParticleShape, Particles};
@@ -174,6 +174,12 @@ impl DemSystem {
             .collect();
     }
 
+    /// The step number the next step ends at: one on, but 0 for the first
+    /// step of a fresh system, which only evaluates the forces.
+    pub fn next_step(&self) -> u64 {
+        self.step + self.drift_pending as u64
+    }
+
     /// Advance one time step (see the module doc).
     pub fn step(&mut self) -> Result<()> {
         self.advance(false)
@@ -186,45 +192,16 @@ impl DemSystem {
     /// pass applies (open space, no energy audit), and the next step
     /// starts from that drift instead of its own.
     fn advance(&mut self, drift_ahead: bool) -> Result<()> {
-        let mut drifted = Drifted::default();
-        if let Some(ahead) = self.drifted_ahead.take() {
-            drifted = ahead;
-            self.move_walls();
-            self.step += 1;
-            self.time += self.dt;
-        } else if self.drift_pending {
-            match &mut self.periodic {
-                Some(cell) => {
-                    let centre = cell.centre();
-                    let half_map = cell.step_map(0.5 * self.dt);
-                    let map = cell.advance(self.dt);
-                    integrate::drift_convected(
-                        &mut self.particles,
-                        self.dt,
-                        &map,
-                        &half_map,
-                        &centre,
-                    );
-                }
-                None => {
-                    let n = self.particles.len();
-                    let watch = self.neighbours.displacement_watch(n);
-                    let moved = integrate::drift_watched(
-                        &mut self.particles,
-                        self.dt,
-                        watch.as_ref(),
-                        &mut self.bodies,
-                    );
-                    drifted = Drifted {
-                        moved_beyond_skin: watch.map(|_| moved),
-                        bodies_current: true,
-                    };
-                }
-            }
+        let drifted = match self.drifted_ahead.take() {
+            Some(ahead) => Some(ahead),
+            None => self.drift_pending.then(|| self.drift()),
+        };
+        if drifted.is_some() {
             self.move_walls();
             self.step += 1;
             self.time += self.dt;
         }
+        let drifted = drifted.unwrap_or_default();
         self.compute_forces(drifted)?;
         self.update_servos();
         let bounds = self.state_bounds();
@@ -233,20 +210,20 @@ impl DemSystem {
         let kick = (self.gravity, self.background_damping, self.dt);
         let is_bad = |x: &_, v: &_, w: &_| bounds.is_bad(x, v, w);
         let bad = if drift_ahead && self.periodic.is_none() && self.energy.disabled {
-            let n = self.particles.len();
-            let watch = self.neighbours.displacement_watch(n);
-            let (bad, moved) = integrate::kick_and_drift_watched(
-                &mut self.particles,
-                kick,
-                !skip_accelerations,
-                is_bad,
-                watch.as_ref(),
-                &mut self.bodies,
-            );
-            self.drifted_ahead = Some(Drifted {
-                moved_beyond_skin: watch.map(|_| moved),
-                bodies_current: true,
+            let mut bad = None;
+            let drifted = self.watched_drift(|particles, watch, bodies| {
+                let (found, moved) = integrate::kick_and_drift_watched(
+                    particles,
+                    kick,
+                    !skip_accelerations,
+                    is_bad,
+                    watch,
+                    bodies,
+                );
+                bad = found;
+                moved
             });
+            self.drifted_ahead = Some(drifted);
             bad
         } else {
             integrate::kick_watched(&mut self.particles, kick, !skip_accelerations, is_bad)
@@ -256,6 +233,41 @@ impl DemSystem {
         self.update_energy_audit();
         self.account_boundary_work();
         self.check_state(bad)
+    }
+
+    /// The drift of a step: positions and orientations to the next step,
+    /// through the deforming cell when there is one, and what it found out.
+    fn drift(&mut self) -> Drifted {
+        match &mut self.periodic {
+            Some(cell) => {
+                let centre = cell.centre();
+                let half_map = cell.step_map(0.5 * self.dt);
+                let map = cell.advance(self.dt);
+                integrate::drift_convected(&mut self.particles, self.dt, &map, &half_map, &centre);
+                Drifted::default()
+            }
+            None => {
+                let dt = self.dt;
+                self.watched_drift(|particles, watch, bodies| {
+                    integrate::drift_watched(particles, dt, watch, bodies)
+                })
+            }
+        }
+    }
+
+    /// Run a drift in open space, `drift(particles, watch, bodies)`, which
+    /// writes the body records and says whether a particle moved beyond
+    /// the neighbour list's displacement watch (when there is one).
+    fn watched_drift(
+        &mut self,
+        drift: impl FnOnce(&mut Particles, Option<&DisplacementWatch>, &mut Vec<ContactBody>) -> bool,
+    ) -> Drifted {
+        let watch = self.neighbours.displacement_watch(self.particles.len());
+        let moved = drift(&mut self.particles, watch.as_ref(), &mut self.bodies);
+        Drifted {
+            moved_beyond_skin: watch.map(|_| moved),
+            bodies_current: true,
+        }
     }
 
     /// `count` times [`step_without_pair_results`](Self::step_without_pair_results),

@@ -85,7 +85,7 @@ pub fn kick_watched(
     is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
 ) -> Option<usize> {
     let factors = KickFactors::new(gravity, alpha, dt);
-    let (reads, _, m) = split_for_kick(particles);
+    let (reads, _, m) = split_for_integration(particles);
     let (position, orientation) = (&*m.position, &*m.orientation);
     state_chunks(
         m.velocity,
@@ -132,7 +132,7 @@ struct KickArrays<'p> {
 
 /// The particle arrays as the kick and the drift use them: what the kick
 /// reads, the body records' constants, what the two update.
-fn split_for_kick(p: &mut Particles) -> (KickReads<'_>, BodyConstants<'_>, KickArrays<'_>) {
+fn split_for_integration(p: &mut Particles) -> (KickReads<'_>, BodyConstants<'_>, KickArrays<'_>) {
     let Particles {
         position,
         velocity,
@@ -258,9 +258,8 @@ pub fn kick_and_drift_watched(
     bodies: &mut Vec<ContactBody>,
 ) -> (Option<usize>, bool) {
     let factors = KickFactors::new(gravity, alpha, dt);
-    let (reads, constants, m) = split_for_kick(particles);
+    let (reads, constants, m) = split_for_integration(particles);
     bodies.resize(m.position.len(), ContactBody::default());
-    let watch = watch.map_or((&[][..], f64::INFINITY), |w| (w.reference, w.limit_squared));
     state_chunks(
         m.velocity,
         m.angular_velocity,
@@ -275,11 +274,7 @@ pub fn kick_and_drift_watched(
         let particles = c * CHUNK..c * CHUNK + v.len();
         let base = particles.start;
         let state = (&mut *v, &mut *w, a, alpha_dot);
-        kick_chunk(
-            &factors,
-            reads.chunk(particles.clone(), state, q),
-            accelerations,
-        );
+        kick_chunk(&factors, reads.chunk(particles, state, q), accelerations);
         if let Some(k) = first_bad(x, v, w, &is_bad) {
             return (Some(base + k), false);
         }
@@ -290,7 +285,6 @@ pub fn kick_and_drift_watched(
             angular_velocity: w,
             bodies,
         };
-        let constants = constants.part(particles);
         (
             None,
             drift_chunk_watched(chunk, dt, &constants, watch, base),
@@ -442,9 +436,8 @@ pub fn drift_watched(
     watch: Option<&DisplacementWatch>,
     bodies: &mut Vec<ContactBody>,
 ) -> bool {
-    let (_, constants, m) = split_for_kick(particles);
+    let (_, constants, m) = split_for_integration(particles);
     bodies.resize(m.position.len(), ContactBody::default());
-    let watch = watch.map_or((&[][..], f64::INFINITY), |w| (w.reference, w.limit_squared));
     m.position
         .par_chunks_mut(CHUNK)
         .zip(m.orientation.par_chunks_mut(CHUNK))
@@ -454,9 +447,6 @@ pub fn drift_watched(
         .enumerate()
         .map(
             |(c, ((((position, orientation), velocity), angular_velocity), bodies))| {
-                let base = c * CHUNK;
-                // (the chunk's constants sliced once, not indexed per particle)
-                let constants = constants.part(base..base + position.len());
                 let chunk = DriftChunk {
                     position,
                     orientation,
@@ -464,7 +454,7 @@ pub fn drift_watched(
                     angular_velocity,
                     bodies,
                 };
-                drift_chunk_watched(chunk, dt, &constants, watch, base)
+                drift_chunk_watched(chunk, dt, &constants, watch, c * CHUNK)
             },
         )
         .reduce(|| false, |a, b| a | b)
@@ -480,30 +470,33 @@ struct DriftChunk<'a> {
     bodies: &'a mut [ContactBody],
 }
 
-/// The drift of the chunk of particles from index `base` on (`c`, and
-/// the chunk's `constants`), its body records written, and whether one of
-/// them has moved beyond the bound of `(reference, limit_squared)` (the
-/// reference positions of all particles, or none).
+/// The drift of the chunk of particles from index `base` on (`c`; the
+/// constants of all particles), its body records written, and whether one
+/// of them has moved beyond the bound of `watch` (false without one).
 #[inline]
 fn drift_chunk_watched(
     c: DriftChunk<'_>,
     dt: f64,
     constants: &BodyConstants,
-    (reference, limit_squared): (&[Vector3<f64>], f64),
+    watch: Option<&DisplacementWatch>,
     base: usize,
 ) -> bool {
     let (x, v, w) = (c.position, c.velocity, c.angular_velocity);
     drift_chunk(x, c.orientation, v, w, dt);
     // (everything sliced to the chunk's length: no bounds check per particle)
     let n = x.len();
-    let (bodies, v, w, constants) = (&mut c.bodies[..n], &v[..n], &w[..n], constants.part(0..n));
+    let (bodies, v, w) = (&mut c.bodies[..n], &v[..n], &w[..n]);
+    let constants = constants.part(base..base + n);
     for (k, body) in bodies.iter_mut().enumerate() {
         *body = constants.body(k, &x[k], &v[k], &w[k]);
     }
-    let reference = reference.get(base..base + x.len()).unwrap_or(&[]);
+    let Some(watch) = watch else {
+        return false;
+    };
+    let reference = watch.reference.get(base..base + n).unwrap_or(&[]);
     // (a plain loop without a branch per particle)
     x.iter().zip(reference).fold(false, |moved, (x, x0)| {
-        moved | ((x - x0).norm_squared() > limit_squared)
+        moved | ((x - x0).norm_squared() > watch.limit_squared)
     })
 }
 
