@@ -127,3 +127,26 @@ pub fn hertz_mindlin_on_lane<const N: usize>(
     out.put(lane, &f);
     f
 }
+
+/// Four rows of four words into four columns: column c holds word c of
+/// rows 0–3, in row order.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn transpose(
+    [r0, r1, r2, r3]: [std::arch::x86_64::__m256d; 4],
+) -> [std::arch::x86_64::__m256d; 4] {
+    use std::arch::x86_64::*;
+    // (words 0 and 2, then 1 and 3, of two rows interleaved)
+    let (even_01, odd_01) = (_mm256_unpacklo_pd(r0, r1), _mm256_unpackhi_pd(r0, r1));
+    let (even_23, odd_23) = (_mm256_unpacklo_pd(r2, r3), _mm256_unpackhi_pd(r2, r3));
+    [
+        _mm256_permute2f128_pd::<0x20>(even_01, even_23),
+        _mm256_permute2f128_pd::<0x20>(odd_01, odd_23),
+        _mm256_permute2f128_pd::<0x31>(even_01, even_23),
+        _mm256_permute2f128_pd::<0x31>(odd_01, odd_23),
+    ]
+}

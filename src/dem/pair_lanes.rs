@@ -7,10 +7,13 @@
 //! Coulomb test. One contact at a time the core overlaps too few of them.
 //! Here a batch of [`BATCH`] contacts is laid out component by component
 //! (structure of arrays): the gather copies what each contact reads of its
-//! two bodies, its law and its spring into the lanes, one loop over the
+//! two bodies, its law and its spring into the lanes (in open space with
+//! AVX2 four contacts at a time, each body record read in three loads and
+//! four records turned into columns by a transpose), one loop over the
 //! lanes runs the geometry, the kinematics and the law for every lane —
 //! the compiler vectorises it, two (SSE2) or four (AVX2) contacts per
-//! instruction — and the scatter writes each contact's result to its slot.
+//! instruction; m* too, from the masses and fixed flags — and the scatter
+//! writes each contact's result to its slot.
 //!
 //! The loop body is the scalar code of the other paths
 //! ([`overlapping_spheres`], [`sphere_geometry`], [`hertz_mindlin`](super::contact::hertz_mindlin::hertz_mindlin)); its
@@ -24,10 +27,12 @@
 //! ways and compares the bits.
 
 use super::boundary::periodic::PeriodicCell;
-use super::contact::body::{effective_mass, ContactBody};
+use super::contact::body::ContactBody;
 use super::contact::hertz_mindlin::ContactKinematics;
 use super::contact::sphere::overlapping_spheres;
 use super::contact::PairResult;
+#[cfg(target_arch = "x86_64")]
+use super::lanes::transpose;
 use super::lanes::{get, hertz_mindlin_on_lane, put, Column, Columns3, ForceColumns, LawColumns};
 use super::material::PairLaw;
 use super::pair_loop::sphere_geometry;
@@ -56,6 +61,14 @@ pub struct SphereLanes {
     /// The affine velocity `L l` of j's image relative to i (m/s; periodic
     /// cell only).
     affine: Lane3,
+    /// Masses m_i, m_j (kg) and 1.0 where the body is fixed (else 0.0),
+    /// from which the lanes form m* ([`effective_mass`](super::contact::body::effective_mass), four divisions to
+    /// an instruction instead of one at a time in the gather).
+    mass_i: Lane,
+    mass_j: Lane,
+    fixed_i: Lane,
+    fixed_j: Lane,
+    /// m* (kg), formed in the lanes.
     mass_effective: Lane,
     law: LawColumns<BATCH>,
     /// The tangential spring F_s: this step's history in, the new one out (N).
@@ -87,6 +100,10 @@ impl Default for SphereLanes {
             spin_i: lane3,
             spin_j: lane3,
             affine: lane3,
+            mass_i: lane,
+            mass_j: lane,
+            fixed_i: lane,
+            fixed_j: lane,
             mass_effective: lane,
             law: LawColumns::default(),
             spring: lane3,
@@ -124,8 +141,107 @@ impl SphereLanes {
         if let Some(c) = cell {
             put(&mut self.affine, lane, c.velocity_gradient * branch);
         }
-        self.mass_effective[lane] = effective_mass(a, b);
+        self.mass_i[lane] = a.mass;
+        self.mass_j[lane] = b.mass;
+        self.fixed_i[lane] = f64::from(u8::from(a.fixed));
+        self.fixed_j[lane] = f64::from(u8::from(b.fixed));
         put(&mut self.spring, lane, spring);
+    }
+
+    /// [`load`](Self::load) of lanes `0..slots.len()` in open space: the
+    /// touching pairs `slots` (≤ [`BATCH`]) of a chunk whose pair indices
+    /// are `pair_i`, `pair_j` and tangential springs `history` (all
+    /// indexed by slot). Four lanes at a time, each body record is read
+    /// with three loads of four words — position and radius, velocity and
+    /// mass, angular velocity — and four records are turned into four
+    /// columns with unpack and lane-swap shuffles (a 4 × 4 transpose), so a
+    /// lane costs a quarter of the scalar copy's loads and stores. The same
+    /// values land in the same columns as with `load` (`x_j − x_i` by the
+    /// same subtraction), so the lanes compute the same bits
+    /// (`tests::the_avx2_load_fills_the_columns_of_the_scalar_load`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    pub unsafe fn load_open_avx2(
+        &mut self,
+        bodies: &[ContactBody],
+        (pair_i, pair_j): (&[u32], &[u32]),
+        slots: &[u16],
+        history: &[Vector3<f64>],
+    ) {
+        use std::arch::x86_64::*;
+        assert!(slots.len() <= BATCH);
+        let quads = slots.len() / 4;
+        // (the angular velocity and a spring are three words: the fourth
+        // is neither read nor stored)
+        let three = _mm256_set_epi64x(0, -1, -1, -1);
+        for q in 0..quads {
+            let lane = 4 * q;
+            let k: [usize; 4] = std::array::from_fn(|l| slots[lane + l] as usize);
+            let a: [&ContactBody; 4] = std::array::from_fn(|l| &bodies[pair_i[k[l]] as usize]);
+            let b: [&ContactBody; 4] = std::array::from_fn(|l| &bodies[pair_j[k[l]] as usize]);
+            let spring: [&Vector3<f64>; 4] = std::array::from_fn(|l| &history[k[l]]);
+            // SAFETY: each pointer comes from a reference to a 96-byte,
+            // 32-byte aligned record (layout asserted below the impl):
+            // words 0–3 are position and radius, 4–7 velocity and mass,
+            // 8–10 the angular velocity; a spring is three words.
+            let words = |body: &ContactBody| body as *const ContactBody as *const f64;
+            let rows = |bodies: &[&ContactBody; 4], word: usize| -> [__m256d; 4] {
+                std::array::from_fn(|l| {
+                    let at = words(bodies[l]).add(word);
+                    if word < 8 {
+                        _mm256_load_pd(at)
+                    } else {
+                        _mm256_maskload_pd(at, three)
+                    }
+                })
+            };
+            let [x_i, y_i, z_i, radius_i] = transpose(rows(&a, 0));
+            let [x_j, y_j, z_j, radius_j] = transpose(rows(&b, 0));
+            let [vx_i, vy_i, vz_i, mass_i] = transpose(rows(&a, 4));
+            let [vx_j, vy_j, vz_j, mass_j] = transpose(rows(&b, 4));
+            let [wx_i, wy_i, wz_i, _] = transpose(rows(&a, 8));
+            let [wx_j, wy_j, wz_j, _] = transpose(rows(&b, 8));
+            let [sx, sy, sz, _] = transpose(std::array::from_fn(|l| {
+                _mm256_maskload_pd(spring[l].as_ptr(), three)
+            }));
+            let store = |column: &mut Lane, value: __m256d| {
+                _mm256_storeu_pd(column[lane..lane + 4].as_mut_ptr(), value)
+            };
+            let store3 = |columns: &mut Lane3, [x, y, z]: [__m256d; 3]| {
+                let [cx, cy, cz] = columns;
+                store(cx, x);
+                store(cy, y);
+                store(cz, z);
+            };
+            let branch = [
+                _mm256_sub_pd(x_j, x_i),
+                _mm256_sub_pd(y_j, y_i),
+                _mm256_sub_pd(z_j, z_i),
+            ];
+            store3(&mut self.branch, branch);
+            store3(&mut self.position_i, [x_i, y_i, z_i]);
+            store(&mut self.radius_i, radius_i);
+            store(&mut self.radius_j, radius_j);
+            store3(&mut self.velocity_i, [vx_i, vy_i, vz_i]);
+            store3(&mut self.velocity_j, [vx_j, vy_j, vz_j]);
+            store3(&mut self.spin_i, [wx_i, wy_i, wz_i]);
+            store3(&mut self.spin_j, [wx_j, wy_j, wz_j]);
+            store(&mut self.mass_i, mass_i);
+            store(&mut self.mass_j, mass_j);
+            store3(&mut self.spring, [sx, sy, sz]);
+            for l in 0..4 {
+                self.fixed_i[lane + l] = f64::from(u8::from(a[l].fixed));
+                self.fixed_j[lane + l] = f64::from(u8::from(b[l].fixed));
+            }
+        }
+        for (lane, &k) in slots.iter().enumerate().skip(4 * quads) {
+            let k = k as usize;
+            let (a, b) = (&bodies[pair_i[k] as usize], &bodies[pair_j[k] as usize]);
+            self.load(lane, (a, b), b.position - a.position, None, history[k]);
+        }
     }
 
     /// The contact law of lane `lane`.
@@ -179,6 +295,11 @@ impl SphereLanes {
     #[inline(always)]
     fn lanes<const PERIODIC: bool>(&mut self, dt: f64) {
         for lane in 0..BATCH {
+            let mass_effective = lane_effective_mass(
+                (self.mass_i[lane], self.mass_j[lane]),
+                (self.fixed_i[lane], self.fixed_j[lane]),
+            );
+            self.mass_effective[lane] = mass_effective;
             let branch = get(&self.branch, lane);
             let (radius_i, radius_j) = (self.radius_i[lane], self.radius_j[lane]);
             let contact = overlapping_spheres(branch, radius_i, radius_j);
@@ -194,7 +315,7 @@ impl SphereLanes {
                 normal: g.normal,
                 relative_velocity,
                 radius_effective: g.radius_effective,
-                mass_effective: self.mass_effective[lane],
+                mass_effective,
                 // Only the energy audit's friction work reads it.
                 previous_overlap: 0.0,
             };
@@ -229,6 +350,30 @@ impl SphereLanes {
     #[inline(always)]
     pub fn spring(&self, lane: usize) -> Vector3<f64> {
         get(&self.spring, lane)
+    }
+}
+
+// `SphereLanes::load_open_avx2` reads a body record as these words.
+const _: () = assert!(std::mem::size_of::<ContactBody>() == 96);
+const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
+const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
+const _: () = assert!(std::mem::offset_of!(ContactBody, radius) == 24);
+const _: () = assert!(std::mem::offset_of!(ContactBody, velocity) == 32);
+const _: () = assert!(std::mem::offset_of!(ContactBody, mass) == 56);
+const _: () = assert!(std::mem::offset_of!(ContactBody, angular_velocity) == 64);
+
+/// m* of a lane's two bodies (kg), [`effective_mass`](super::contact::body::effective_mass) with the fixed
+/// flags as 1.0 / 0.0: the same choice and the same operations, written
+/// as selects so that the lane loop vectorises.
+#[inline(always)]
+fn lane_effective_mass((mass_i, mass_j): (f64, f64), (fixed_i, fixed_j): (f64, f64)) -> f64 {
+    let both_free_or_fixed = mass_i * mass_j / (mass_i + mass_j);
+    if fixed_i > fixed_j {
+        mass_j
+    } else if fixed_j > fixed_i {
+        mass_i
+    } else {
+        both_free_or_fixed
     }
 }
 
@@ -313,6 +458,87 @@ mod tests {
                     .collect::<Vec<_>>()
             })
             .collect()
+    }
+
+    /// Every input column of lanes `0..n`, as bits.
+    fn inputs(lanes: &SphereLanes, n: usize) -> Vec<u64> {
+        let vectors = [
+            &lanes.branch,
+            &lanes.position_i,
+            &lanes.velocity_i,
+            &lanes.velocity_j,
+            &lanes.spin_i,
+            &lanes.spin_j,
+            &lanes.spring,
+        ];
+        let scalars = [
+            &lanes.radius_i,
+            &lanes.radius_j,
+            &lanes.mass_i,
+            &lanes.mass_j,
+            &lanes.fixed_i,
+            &lanes.fixed_j,
+        ];
+        (0..n)
+            .flat_map(|lane| {
+                let components = vectors
+                    .iter()
+                    .flat_map(move |v| v.iter().map(move |c| c[lane]));
+                components.chain(scalars.iter().map(move |c| c[lane]))
+            })
+            .map(f64::to_bits)
+            .collect()
+    }
+
+    /// The transposing load puts every body's position, radius, velocity,
+    /// mass, spin and fixed flag, each pair's branch vector and each
+    /// spring into the columns the scalar load puts them in, for batches
+    /// of every length from empty to full (whole groups of four and the
+    /// lanes after them), some bodies fixed.
+    #[test]
+    fn the_avx2_load_fills_the_columns_of_the_scalar_load() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let u = |m: usize| uniform(m) - 0.5;
+        let bodies: Vec<ContactBody> = (0..200)
+            .map(|k| {
+                body(
+                    k,
+                    Vector3::new(u(3 * k), u(3 * k + 1), u(3 * k + 2)) * 1e-2,
+                    k % 7 == 3,
+                )
+            })
+            .collect();
+        let chunk = 9 * BATCH + BATCH + 1;
+        let pair_i: Vec<u32> = (0..chunk)
+            .map(|k| (uniform(5 * k) * 199.0) as u32)
+            .collect();
+        let pair_j: Vec<u32> = (0..chunk)
+            .map(|k| (uniform(5 * k + 1) * 199.0) as u32)
+            .collect();
+        let history: Vec<Vector3<f64>> = (0..chunk)
+            .map(|k| Vector3::new(u(7 * k), u(7 * k + 1), u(7 * k + 2)))
+            .collect();
+        let mut fixed_lanes = 0;
+        for len in 0..=BATCH {
+            let slots: Vec<u16> = (0..len).map(|l| (l * 9 + len) as u16).collect();
+            let mut scalar = SphereLanes::default();
+            for (lane, &k) in slots.iter().enumerate() {
+                let k = k as usize;
+                let (a, b) = (&bodies[pair_i[k] as usize], &bodies[pair_j[k] as usize]);
+                scalar.load(lane, (a, b), b.position - a.position, None, history[k]);
+                fixed_lanes += usize::from(a.fixed || b.fixed);
+            }
+            let mut transposed = SphereLanes::default();
+            // SAFETY: AVX2 is present, checked above.
+            unsafe { transposed.load_open_avx2(&bodies, (&pair_i, &pair_j), &slots, &history) };
+            assert!(
+                inputs(&transposed, len) == inputs(&scalar, len),
+                "batch of {len}"
+            );
+        }
+        assert!(fixed_lanes > 50, "{fixed_lanes} lanes with a fixed body");
     }
 
     /// The AVX2 build of the lanes (four to an instruction) returns the

@@ -323,13 +323,33 @@ impl PairLoop<'_> {
         if uniform_law {
             (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
         }
+        let len = slots.history.len();
+        let pairs = (
+            &self.pair_i[base..base + len],
+            &self.pair_j[base..base + len],
+        );
+        #[cfg(target_arch = "x86_64")]
+        let transposed = self.cell.is_none() && pair_sieve::has_avx2();
+        #[cfg(not(target_arch = "x86_64"))]
+        let transposed = false;
         for batch in touching.chunks(BATCH) {
-            for (lane, &k) in batch.iter().enumerate() {
-                let k = k as usize;
-                let (a, b) = self.pair_bodies(base + k);
-                let (branch, _) = self.branch(base + k, a, b);
-                lanes.load(lane, (a, b), branch, self.cell, slots.history[k]);
-                if !uniform_law {
+            if transposed {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: the CPU has AVX2 (`transposed`).
+                unsafe {
+                    lanes.load_open_avx2(self.bodies, pairs, batch, slots.history)
+                };
+            } else {
+                for (lane, &k) in batch.iter().enumerate() {
+                    let k = k as usize;
+                    let (a, b) = self.pair_bodies(base + k);
+                    let (branch, _) = self.branch(base + k, a, b);
+                    lanes.load(lane, (a, b), branch, self.cell, slots.history[k]);
+                }
+            }
+            if !uniform_law {
+                for (lane, &k) in batch.iter().enumerate() {
+                    let (a, b) = self.pair_bodies(base + k as usize);
                     lanes.set_law(lane, &self.laws[self.law_index(a, b)]);
                 }
             }
