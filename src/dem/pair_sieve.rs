@@ -5,9 +5,13 @@
 //! One pair at a time (`PairLoop::pass_one`, kept for the periodic cell
 //! and for CPUs without AVX2) this is 35–50 instructions per listed pair:
 //! the two body records indexed with bounds checks, the distance, and the
-//! two slot lists written without a branch. Here the positions and radii
-//! of four pairs are gathered from the body records (`vgatherdpd`), the
-//! squared distance and reach are computed four at a time, and each
+//! two slot lists written without a branch. Here the first four words
+//! of the two body records of each of four pairs (position and radius)
+//! are read with one load each, turned into the row `[x_j − x_i, y_j −
+//! y_i, z_j − z_i, r_i + r_j]`, and the four rows into four columns with
+//! unpack and lane-swap shuffles (`lanes::transpose`; cheaper than four
+//! gathers per column, `vgatherdpd`, which an earlier version used); the
+//! squared distance and reach are compared four at a time, and each
 //! list's new slots are written with one unaligned store of four `u16`
 //! from a table indexed by the four lanes' outcomes. The squared distance
 //! is `(dx² + dy²) + dz²`, nalgebra's `norm_squared` for a `Vector3`, and
@@ -16,15 +20,18 @@
 //! pass 1 is the scalar loop.)
 
 use super::contact::body::ContactBody;
+use super::lanes::transpose;
 use super::pair_loop::PAIR_CHUNK;
 
-// The gather reads position and radius at these places of a record.
+// The loads read position and radius at these places of a record.
 const _: () = assert!(std::mem::size_of::<ContactBody>() == 96);
+// (aligned loads)
+const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
 const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
 const _: () = assert!(std::mem::offset_of!(ContactBody, radius) == 24);
 
-/// `f64`s per body record (the gather's stride).
-const RECORD_WORDS: i32 = 12;
+/// `f64`s per body record.
+const RECORD_WORDS: usize = 12;
 /// Pairs per group of the sieve.
 pub const GROUP: usize = 4;
 
@@ -67,8 +74,7 @@ pub fn has_avx2() -> bool {
 /// The caller takes the remaining pairs one at a time.
 ///
 /// # Panics
-/// If a pair names a body beyond `bodies` (the gather must stay inside),
-/// or if there are more than `i32::MAX / 12` bodies.
+/// If a pair names a body beyond `bodies` (the loads must stay inside).
 ///
 /// # Safety
 /// The CPU must support AVX2 ([`has_avx2`]).
@@ -82,7 +88,6 @@ pub unsafe fn sieve_avx2(
     use std::arch::x86_64::*;
     let len = was_touching.len();
     assert!(len <= PAIR_CHUNK && pair_i.len() == len && pair_j.len() == len);
-    assert!(bodies.len() <= (i32::MAX / RECORD_WORDS) as usize);
     let highest = pair_i.iter().chain(pair_j).copied().max().unwrap_or(0);
     assert!(
         len == 0 || (highest as usize) < bodies.len(),
@@ -90,8 +95,7 @@ pub unsafe fn sieve_avx2(
         bodies.len()
     );
     let (touching_slots, ended_slots) = lists;
-    let base = bodies.as_ptr() as *const f64;
-    let stride = _mm_set1_epi32(RECORD_WORDS);
+    let records = bodies.as_ptr() as *const f64;
     let flip = _mm_set1_epi32(i32::MIN);
     let end_flipped = _mm_xor_si128(_mm_set1_epi32(end as i32), flip);
     let (mut touching, mut ended) = (0usize, 0usize);
@@ -99,22 +103,20 @@ pub unsafe fn sieve_avx2(
     for g in 0..groups {
         let k = g * GROUP;
         // SAFETY: k + 4 ≤ len, the slices' length; every index is below
-        // bodies.len() (asserted), so every gathered word lies inside a
-        // record of `bodies` (offsets 0–3 of 12, the asserted layout).
-        let (i, j) = (
-            _mm_loadu_si128(pair_i.as_ptr().add(k) as *const __m128i),
-            _mm_loadu_si128(pair_j.as_ptr().add(k) as *const __m128i),
-        );
-        let (at_i, at_j) = (_mm_mullo_epi32(i, stride), _mm_mullo_epi32(j, stride));
-        macro_rules! gather {
-            ($at:expr, $word:expr) => {
-                _mm256_i32gather_pd::<8>(base.add($word), $at)
-            };
-        }
-        let dx = _mm256_sub_pd(gather!(at_j, 0), gather!(at_i, 0));
-        let dy = _mm256_sub_pd(gather!(at_j, 1), gather!(at_i, 1));
-        let dz = _mm256_sub_pd(gather!(at_j, 2), gather!(at_i, 2));
-        let reach = _mm256_add_pd(gather!(at_i, 3), gather!(at_j, 3));
+        // bodies.len() (asserted), so each load reads words 0–3 (position
+        // and radius, the asserted layout) of a 32-byte aligned record.
+        let j = _mm_loadu_si128(pair_j.as_ptr().add(k) as *const __m128i);
+        // Per pair the row [x_j − x_i, y_j − y_i, z_j − z_i, r_i + r_j]
+        // (the same operations as the scalar pass: IEEE addition is
+        // commutative), four rows turned into four columns.
+        let row = |l: usize| {
+            let at = |index: u32| records.add(index as usize * RECORD_WORDS);
+            let record_i = _mm256_load_pd(at(*pair_i.get_unchecked(k + l)));
+            let record_j = _mm256_load_pd(at(*pair_j.get_unchecked(k + l)));
+            let difference = _mm256_sub_pd(record_j, record_i);
+            _mm256_blend_pd::<0b1000>(difference, _mm256_add_pd(record_i, record_j))
+        };
+        let [dx, dy, dz, reach] = transpose([row(0), row(1), row(2), row(3)]);
         let distance_squared = _mm256_add_pd(
             _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)),
             _mm256_mul_pd(dz, dz),
