@@ -11,7 +11,7 @@ use common_dem::*;
 use fexdem::dem::boundary::wall::{Wall, WallMotion};
 use fexdem::dem::contact::PairResult;
 use fexdem::dem::material::{Damping, Material};
-use fexdem::dem::particles::ParticleSeed;
+use fexdem::dem::particles::{ParticleSeed, Particles};
 use fexdem::dem::system::DemSystem;
 use nalgebra::Vector3;
 
@@ -28,7 +28,22 @@ fn packed_box() -> DemSystem {
 /// The spheres `lattice` (seeds and edge lengths) in the box of
 /// [`packed_box`].
 fn packed_box_of(lattice: (Vec<ParticleSeed>, (f64, f64, f64))) -> DemSystem {
-    let (seeds, (lx, ly, lz)) = lattice;
+    let (seeds, lengths) = lattice;
+    let material = friction_material();
+    let mut particles = Particles::default();
+    for seed in &seeds {
+        particles.push_sphere(seed, material.density);
+    }
+    box_around(particles, vec![material], lengths)
+}
+
+/// The particles in the box of [`packed_box`] with edge lengths `lx`,
+/// `ly`, `lz`: five fixed walls and a lid moving down, under gravity.
+fn box_around(
+    particles: Particles,
+    materials: Vec<Material>,
+    (lx, ly, lz): (f64, f64, f64),
+) -> DemSystem {
     let walls = vec![
         fixed_wall(Vector3::zeros(), Vector3::x()),
         fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
@@ -42,9 +57,28 @@ fn packed_box_of(lattice: (Vec<ParticleSeed>, (f64, f64, f64))) -> DemSystem {
             WallMotion::Velocity(Vector3::new(0.0, 0.0, -0.02)),
         ),
     ];
-    let mut s = system(friction_material(), &seeds, walls, 2e-8);
+    let mut s = DemSystem::new(particles, materials, walls, 2e-8);
     s.gravity = Vector3::new(0.0, 0.0, -9.81);
     s
+}
+
+/// The packed box with every fourth sphere of glass and every third sphere
+/// of the bottom layer fixed: pairs of two materials (each pair of
+/// materials its own law, the lanes loaded with it contact by contact) and
+/// pairs with a fixed body (m* the free body's mass).
+fn mixed_box() -> DemSystem {
+    let (mut seeds, lengths) = lattice();
+    let mut glass = glass(Damping::Ratio(0.2));
+    glass.friction = 0.3;
+    let materials = vec![friction_material(), glass];
+    let mut particles = Particles::default();
+    for (k, seed) in seeds.iter_mut().enumerate() {
+        seed.material = usize::from(k % 4 == 1);
+        // (the first 30 seeds are the bottom layer of the 6 × 5 × 10 lattice)
+        seed.fixed = k < 30 && k % 3 == 0;
+        particles.push_sphere(seed, materials[seed.material].density);
+    }
+    box_around(particles, materials, lengths)
 }
 
 fn friction_material() -> Material {
@@ -311,6 +345,55 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
     assert!(sliding > 100, "{sliding} sliding contact-steps");
     assert!(touching > 300, "{touching} touching pairs at the end");
     assert_eq!(touching, touching_scalar);
+    assert!(lanes == scalar, "the lanes and the scalar law differ");
+}
+
+/// The lanes (their load transposed from the body records in open space)
+/// against the scalar staged law of the energy audit, in a box of two
+/// materials with fixed spheres: the same trajectory bit for bit, with
+/// contacts of both materials' pairs and of fixed spheres.
+#[test]
+fn two_materials_and_fixed_spheres_give_the_lanes_the_scalar_bits() {
+    let run = |audit: bool| {
+        let mut s = mixed_box();
+        s.energy.disabled = !audit;
+        let (mut mixed, mut with_fixed) = (0usize, 0usize);
+        for _ in 0..600 {
+            s.step().unwrap();
+            let p = &s.particles;
+            for k in (0..s.neighbours.len()).filter(|&k| s.contacts.result[k].overlap > 0.0) {
+                let (i, j) = (
+                    s.neighbours.pair_i[k] as usize,
+                    s.neighbours.pair_j[k] as usize,
+                );
+                mixed += usize::from(p.material[i] != p.material[j]);
+                with_fixed += usize::from(p.fixed[i] || p.fixed[j]);
+            }
+        }
+        let p = &s.particles;
+        let vectors = p
+            .position
+            .iter()
+            .chain(&p.velocity)
+            .chain(&p.angular_velocity);
+        let bits = bits(
+            vectors
+                .chain(&p.force)
+                .chain(&p.torque)
+                .chain(&s.contacts.history),
+        );
+        (bits, mixed, with_fixed)
+    };
+    let (lanes, mixed, with_fixed) = run(false);
+    let (scalar, ..) = run(true);
+    assert!(
+        mixed > 1000,
+        "{mixed} contact-steps between the two materials"
+    );
+    assert!(
+        with_fixed > 100,
+        "{with_fixed} contact-steps with a fixed sphere"
+    );
     assert!(lanes == scalar, "the lanes and the scalar law differ");
 }
 
