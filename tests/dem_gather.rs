@@ -120,6 +120,24 @@ fn bits<'a>(vectors: impl IntoIterator<Item = &'a Vector3<f64>>) -> Vec<u64> {
         .collect()
 }
 
+/// The bits of the particles' positions, velocities, spins, forces and
+/// torques and of the pair and wall springs.
+fn state_bits(s: &DemSystem) -> Vec<u64> {
+    let p = &s.particles;
+    let vectors = p
+        .position
+        .iter()
+        .chain(&p.velocity)
+        .chain(&p.angular_velocity);
+    bits(
+        vectors
+            .chain(&p.force)
+            .chain(&p.torque)
+            .chain(&s.contacts.history)
+            .chain(&s.wall_history),
+    )
+}
+
 /// Per-particle forces, per-particle torques and per-wall forces.
 type Resultants = (Vec<Vector3<f64>>, Vec<Vector3<f64>>, Vec<Vector3<f64>>);
 
@@ -325,20 +343,7 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
             wall_sliding > 1000,
             "{wall_sliding} sliding wall contact-steps"
         );
-        let p = &s.particles;
-        let vectors = p
-            .position
-            .iter()
-            .chain(&p.velocity)
-            .chain(&p.angular_velocity);
-        let bits = bits(
-            vectors
-                .chain(&p.force)
-                .chain(&p.torque)
-                .chain(&s.contacts.history)
-                .chain(&s.wall_history),
-        );
-        (bits, sliding, s.contacts.touching())
+        (state_bits(&s), sliding, s.contacts.touching())
     };
     let (lanes, sliding, touching) = run(false);
     let (scalar, _, touching_scalar) = run(true);
@@ -370,19 +375,7 @@ fn two_materials_and_fixed_spheres_give_the_lanes_the_scalar_bits() {
                 with_fixed += usize::from(p.fixed[i] || p.fixed[j]);
             }
         }
-        let p = &s.particles;
-        let vectors = p
-            .position
-            .iter()
-            .chain(&p.velocity)
-            .chain(&p.angular_velocity);
-        let bits = bits(
-            vectors
-                .chain(&p.force)
-                .chain(&p.torque)
-                .chain(&s.contacts.history),
-        );
-        (bits, mixed, with_fixed)
+        (state_bits(&s), mixed, with_fixed)
     };
     let (lanes, mixed, with_fixed) = run(false);
     let (scalar, ..) = run(true);
