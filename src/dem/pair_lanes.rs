@@ -27,7 +27,7 @@
 //! ways and compares the bits.
 
 use super::boundary::periodic::PeriodicCell;
-use super::contact::body::ContactBody;
+use super::contact::body::{effective_mass_of, fixed_flag, ContactBody};
 use super::contact::hertz_mindlin::ContactKinematics;
 use super::contact::sphere::overlapping_spheres;
 use super::contact::PairResult;
@@ -61,9 +61,9 @@ pub struct SphereLanes {
     /// The affine velocity `L l` of j's image relative to i (m/s; periodic
     /// cell only).
     affine: Lane3,
-    /// Masses m_i, m_j (kg) and 1.0 where the body is fixed (else 0.0),
-    /// from which the lanes form m* ([`effective_mass`](super::contact::body::effective_mass), four divisions to
-    /// an instruction instead of one at a time in the gather).
+    /// Masses m_i, m_j (kg) and the fixed flags (1.0 / 0.0), from which the
+    /// lanes form m* ([`effective_mass_of`], four divisions to an
+    /// instruction instead of one at a time in the gather).
     mass_i: Lane,
     mass_j: Lane,
     fixed_i: Lane,
@@ -143,8 +143,8 @@ impl SphereLanes {
         }
         self.mass_i[lane] = a.mass;
         self.mass_j[lane] = b.mass;
-        self.fixed_i[lane] = f64::from(u8::from(a.fixed));
-        self.fixed_j[lane] = f64::from(u8::from(b.fixed));
+        self.fixed_i[lane] = fixed_flag(a.fixed);
+        self.fixed_j[lane] = fixed_flag(b.fixed);
         put(&mut self.spring, lane, spring);
     }
 
@@ -184,7 +184,7 @@ impl SphereLanes {
             let b: [&ContactBody; 4] = std::array::from_fn(|l| &bodies[pair_j[k[l]] as usize]);
             let spring: [&Vector3<f64>; 4] = std::array::from_fn(|l| &history[k[l]]);
             // SAFETY: each pointer comes from a reference to a 96-byte,
-            // 32-byte aligned record (layout asserted below the impl):
+            // 32-byte aligned record (layout asserted in `contact::body`):
             // words 0–3 are position and radius, 4–7 velocity and mass,
             // 8–10 the angular velocity; a spring is three words.
             let words = |body: &ContactBody| body as *const ContactBody as *const f64;
@@ -232,6 +232,8 @@ impl SphereLanes {
             store(&mut self.mass_i, mass_i);
             store(&mut self.mass_j, mass_j);
             store3(&mut self.spring, [sx, sy, sz]);
+            // (`fixed_flag` written out: called from this AVX2 function it
+            // cost 8 instructions per particle-step more, cachegrind)
             for l in 0..4 {
                 self.fixed_i[lane + l] = f64::from(u8::from(a[l].fixed));
                 self.fixed_j[lane + l] = f64::from(u8::from(b[l].fixed));
@@ -295,7 +297,7 @@ impl SphereLanes {
     #[inline(always)]
     fn lanes<const PERIODIC: bool>(&mut self, dt: f64) {
         for lane in 0..BATCH {
-            let mass_effective = lane_effective_mass(
+            let mass_effective = effective_mass_of(
                 (self.mass_i[lane], self.mass_j[lane]),
                 (self.fixed_i[lane], self.fixed_j[lane]),
             );
@@ -350,30 +352,6 @@ impl SphereLanes {
     #[inline(always)]
     pub fn spring(&self, lane: usize) -> Vector3<f64> {
         get(&self.spring, lane)
-    }
-}
-
-// `SphereLanes::load_open_avx2` reads a body record as these words.
-const _: () = assert!(std::mem::size_of::<ContactBody>() == 96);
-const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
-const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
-const _: () = assert!(std::mem::offset_of!(ContactBody, radius) == 24);
-const _: () = assert!(std::mem::offset_of!(ContactBody, velocity) == 32);
-const _: () = assert!(std::mem::offset_of!(ContactBody, mass) == 56);
-const _: () = assert!(std::mem::offset_of!(ContactBody, angular_velocity) == 64);
-
-/// m* of a lane's two bodies (kg), [`effective_mass`](super::contact::body::effective_mass) with the fixed
-/// flags as 1.0 / 0.0: the same choice and the same operations, written
-/// as selects so that the lane loop vectorises.
-#[inline(always)]
-fn lane_effective_mass((mass_i, mass_j): (f64, f64), (fixed_i, fixed_j): (f64, f64)) -> f64 {
-    let both_free_or_fixed = mass_i * mass_j / (mass_i + mass_j);
-    if fixed_i > fixed_j {
-        mass_j
-    } else if fixed_j > fixed_i {
-        mass_i
-    } else {
-        both_free_or_fixed
     }
 }
 

@@ -323,11 +323,6 @@ impl PairLoop<'_> {
         if uniform_law {
             (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
         }
-        let len = slots.history.len();
-        let pairs = (
-            &self.pair_i[base..base + len],
-            &self.pair_j[base..base + len],
-        );
         #[cfg(target_arch = "x86_64")]
         let transposed = self.cell.is_none() && pair_sieve::has_avx2();
         #[cfg(not(target_arch = "x86_64"))]
@@ -335,10 +330,15 @@ impl PairLoop<'_> {
         for batch in touching.chunks(BATCH) {
             if transposed {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: the CPU has AVX2 (`transposed`).
-                unsafe {
-                    lanes.load_open_avx2(self.bodies, pairs, batch, slots.history)
-                };
+                {
+                    let len = slots.history.len();
+                    let pairs = (
+                        &self.pair_i[base..base + len],
+                        &self.pair_j[base..base + len],
+                    );
+                    // SAFETY: the CPU has AVX2 (`transposed`).
+                    unsafe { lanes.load_open_avx2(self.bodies, pairs, batch, slots.history) };
+                }
             } else {
                 for (lane, &k) in batch.iter().enumerate() {
                     let k = k as usize;

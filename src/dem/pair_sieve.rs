@@ -19,19 +19,9 @@
 //! outcome, and the lists are the same (`tests`). (x86-64 only; elsewhere
 //! pass 1 is the scalar loop.)
 
-use super::contact::body::ContactBody;
+use super::contact::body::{ContactBody, RECORD_WORDS};
 use super::lanes::transpose;
 use super::pair_loop::PAIR_CHUNK;
-
-// The loads read position and radius at these places of a record.
-const _: () = assert!(std::mem::size_of::<ContactBody>() == 96);
-// (aligned loads)
-const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
-const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
-const _: () = assert!(std::mem::offset_of!(ContactBody, radius) == 24);
-
-/// `f64`s per body record.
-const RECORD_WORDS: usize = 12;
 /// Pairs per group of the sieve.
 pub const GROUP: usize = 4;
 
@@ -104,7 +94,8 @@ pub unsafe fn sieve_avx2(
         let k = g * GROUP;
         // SAFETY: k + 4 ≤ len, the slices' length; every index is below
         // bodies.len() (asserted), so each load reads words 0–3 (position
-        // and radius, the asserted layout) of a 32-byte aligned record.
+        // and radius, the layout asserted in `contact::body`) of a 32-byte
+        // aligned record.
         let j = _mm_loadu_si128(pair_j.as_ptr().add(k) as *const __m128i);
         // Per pair the row [x_j − x_i, y_j − y_i, z_j − z_i, r_i + r_j]
         // (the same operations as the scalar pass: IEEE addition is

@@ -37,6 +37,20 @@ pub struct ContactBody {
     pub fixed: bool,
 }
 
+// The SIMD readers of the records (`pair_sieve`, `pair_lanes`) load a
+// record as words of `f64`, four at a time from 32-byte boundaries: words
+// 0–3 position and radius, 4–7 velocity and mass, 8–10 angular velocity.
+const _: () = assert!(std::mem::size_of::<ContactBody>() == RECORD_WORDS * 8);
+const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
+const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
+const _: () = assert!(std::mem::offset_of!(ContactBody, radius) == 24);
+const _: () = assert!(std::mem::offset_of!(ContactBody, velocity) == 32);
+const _: () = assert!(std::mem::offset_of!(ContactBody, mass) == 56);
+const _: () = assert!(std::mem::offset_of!(ContactBody, angular_velocity) == 64);
+
+/// `f64` words per [`ContactBody`] (96 bytes).
+pub const RECORD_WORDS: usize = 12;
+
 /// Particles per parallel task of the refresh.
 const REFRESH_CHUNK: usize = 4096;
 
@@ -115,9 +129,28 @@ pub fn refresh_bodies(particles: &Particles, bodies: &mut Vec<ContactBody>) {
 /// m* of two bodies (kg); a fixed body counts as infinitely heavy.
 #[inline]
 pub fn effective_mass(a: &ContactBody, b: &ContactBody) -> f64 {
-    match (a.fixed, b.fixed) {
-        (true, false) => b.mass,
-        (false, true) => a.mass,
-        _ => a.mass * b.mass / (a.mass + b.mass),
+    effective_mass_of((a.mass, b.mass), (fixed_flag(a.fixed), fixed_flag(b.fixed)))
+}
+
+/// A fixed flag as a number: 1.0 for a fixed body, 0.0 for a free one
+/// (what a SIMD lane holds of it).
+#[inline(always)]
+pub fn fixed_flag(fixed: bool) -> f64 {
+    f64::from(u8::from(fixed))
+}
+
+/// [`effective_mass`] from the masses `m_i`, `m_j` (kg) and the fixed
+/// flags ([`fixed_flag`]): the free body's mass when one of the two is
+/// fixed, else `m_i m_j / (m_i + m_j)`. Written as selects, so that a loop
+/// over SIMD lanes (`pair_lanes`) vectorises it.
+#[inline(always)]
+pub fn effective_mass_of((mass_i, mass_j): (f64, f64), (fixed_i, fixed_j): (f64, f64)) -> f64 {
+    let both_free_or_fixed = mass_i * mass_j / (mass_i + mass_j);
+    if fixed_i > fixed_j {
+        mass_j
+    } else if fixed_j > fixed_i {
+        mass_i
+    } else {
+        both_free_or_fixed
     }
 }
