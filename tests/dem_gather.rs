@@ -532,6 +532,44 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
     }
 }
 
+/// A particle in no pair gets the force of its walls alone in steps
+/// without pair results too: the scattered loop clears each particle's
+/// sums just before the first pair that reaches it, and those that no pair
+/// reaches at the end of its block, before the walls are added. The sphere
+/// last in the index order (beyond every second body of the lattice's
+/// pairs) lies on the floor, alone, under gravity; a sum not cleared would
+/// keep adding the floor's push step after step. The trajectory must be
+/// that of the ordinary steps bit for bit, on one thread and on two.
+#[test]
+fn a_particle_in_no_pair_feels_its_walls_alone_without_pair_results() {
+    let make = || {
+        let (mut seeds, (lx, ly, _)) = lattice_of(4, 4, 4);
+        let alone = Vector3::new(lx + 10.0 * R, 0.5 * ly, 0.99 * R);
+        seeds.push(seed(alone, R, Vector3::zeros()));
+        let floor = vec![fixed_wall(Vector3::zeros(), Vector3::z())];
+        let mut s = system(friction_material(), &seeds, floor, 2e-8);
+        s.gravity = Vector3::new(0.0, 0.0, -9.81);
+        s.energy.disabled = true;
+        s
+    };
+    let steps = 1000;
+    let mut probe = make();
+    let last = probe.particles.len() - 1;
+    probe.step().unwrap();
+    let pairs = &probe.neighbours;
+    let listed = (0..pairs.len()).any(|k| pairs.pair_j[k] as usize == last);
+    assert!(!listed, "the lone sphere is in a pair");
+    let push = probe.particles.force[last].z;
+    assert!(push > 0.0, "the floor pushes the lone sphere with {push} N");
+    let (full, _, _) = on_threads(1, || steps_then_bits(make(), steps, Stepping::Full));
+    for threads in [1, 2] {
+        let stepping = Stepping::WithoutResults;
+        let (lean, skipped, _) = on_threads(threads, || steps_then_bits(make(), steps, stepping));
+        assert!(skipped > steps / 2, "{skipped} steps skipped the results");
+        assert!(full == lean, "{threads} threads: the trajectories differ");
+    }
+}
+
 /// Reading the pair results after a step that skipped them is a
 /// programming error, and says so.
 #[test]

@@ -311,6 +311,13 @@ impl NeighbourList {
         self.first_pair[1..].partition_point(|&end| end as usize <= done)
     }
 
+    /// The highest particle index in the pairs `range` (list indices,
+    /// not empty): the largest second body, as i < j in every pair.
+    #[inline]
+    pub fn last_particle_of(&self, range: std::ops::Range<usize>) -> usize {
+        self.pair_j[range].iter().copied().max().unwrap_or(0) as usize
+    }
+
     /// The pairs (list indices, ascending) in which particle m is the
     /// second body (needs [`Self::index_by_particle`]).
     #[inline]

@@ -685,32 +685,72 @@ impl BlockWork<'_> {
     ) -> Option<PairFailure> {
         let inside = |m: u32| particles.contains(&(m as usize));
         let cross = || self.cross.iter().flatten();
-        force.fill(Vector3::zeros());
-        torque.fill(Vector3::zeros());
-        for c in cross().filter(|c| inside(c.j)) {
+        let mut sums = ZeroedAhead::new(force, torque);
+        let cross_onto_second = cross().filter(|c| inside(c.j));
+        let last_second = cross_onto_second.clone().map(|c| c.j as usize).max();
+        sums.zero_until(last_second.map_or(0, |j| j + 1 - particles.start));
+        for c in cross_onto_second {
             let j = c.j as usize - particles.start;
-            force[j] -= c.force;
-            torque[j] += c.torque_j;
+            sums.force[j] -= c.force;
+            sums.torque[j] += c.torque_j;
         }
         let neighbours = &self.system.neighbours;
         let range = neighbours.first_pair(particles.start)..neighbours.first_pair(particles.end);
         for start in (range.start..range.end).step_by(PAIR_CHUNK) {
             let end = (start + PAIR_CHUNK).min(range.end);
+            let last = neighbours.last_particle_of(start..end);
+            sums.zero_until((last + 1).min(particles.end) - particles.start);
             let part = slots.part(start - range.start..end - range.start);
-            let sums = (&mut force[..], &mut torque[..]);
+            let chunk_sums = (&mut sums.force[..], &mut sums.torque[..]);
             let block = particles.clone();
             if let Some(failure) = self
                 .pair_loop
-                .scatter_chunk(start, part, sums, block, summary)
+                .scatter_chunk(start, part, chunk_sums, block, summary)
             {
                 return Some(failure);
             }
         }
+        // (particles in no pair of the block: zero force from the pairs)
+        sums.zero_until(particles.len());
+        let (force, torque) = (sums.force, sums.torque);
         for c in cross().filter(|c| inside(c.i)) {
             let i = c.i as usize - particles.start;
             force[i] += c.force;
             torque[i] += c.torque_i;
         }
         None
+    }
+}
+
+/// A block's force and torque sums, zeroed just ahead of the pair loop
+/// rather than all at its start: a particle's sums are cleared right
+/// before the first chunk whose pairs reach it, so the zeroed lines are
+/// still in the cache when the contacts add onto them (a block of many
+/// particles cleared at once is out of the cache again by the time the
+/// pair loop gets to its end).
+struct ZeroedAhead<'a> {
+    force: &'a mut [Vector3<f64>],
+    torque: &'a mut [Vector3<f64>],
+    /// The sums `[0, zeroed)` are cleared.
+    zeroed: usize,
+}
+
+impl<'a> ZeroedAhead<'a> {
+    fn new(force: &'a mut [Vector3<f64>], torque: &'a mut [Vector3<f64>]) -> Self {
+        ZeroedAhead {
+            force,
+            torque,
+            zeroed: 0,
+        }
+    }
+
+    /// Clear the sums up to `end` (exclusive, block index) that are not yet.
+    #[inline]
+    fn zero_until(&mut self, end: usize) {
+        if end > self.zeroed {
+            self.force[self.zeroed..end].fill(Vector3::zeros());
+            self.torque[self.zeroed..end].fill(Vector3::zeros());
+            self.zeroed = end;
+        }
     }
 }
