@@ -26,7 +26,7 @@
 use super::boundary::load::AppliedLoad;
 use super::boundary::near_walls::NearWalls;
 use super::boundary::periodic::PeriodicCell;
-use super::boundary::wall::{wall_bit, Wall, WallMotion};
+use super::boundary::wall::{wall_bit, walls_in, Wall, WallMotion};
 use super::broadphase::NeighbourList;
 use super::contact::body::{refresh_bodies, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactKinematics};
@@ -619,6 +619,7 @@ impl DemSystem {
         let laws = &self.wall_laws;
         let dt = self.dt;
         let record_energy = !self.energy.disabled;
+        let every_wall = (0..n_walls).fold(0, |mask, w| mask | wall_bit(w));
         self.wall_history
             .par_chunks_mut(WALL_CHUNK * n_walls)
             .zip(self.wall_results.par_chunks_mut(WALL_CHUNK * n_walls))
@@ -631,21 +632,21 @@ impl DemSystem {
                 // so the order does not matter).
                 let mut lanes = LawLanes::default();
                 let mut queued = [QueuedWallContact::default(); LAW_LANES];
+                let first = c * WALL_CHUNK;
+                let near = near.map(|near| &near[first..first + touching.len()]);
                 for (offset, touching) in touching.iter_mut().enumerate() {
-                    let i = c * WALL_CHUNK + offset;
-                    // Most particles are far from every wall (`near_walls`).
-                    let near = near.map_or(u64::MAX, |near| near[i]);
+                    // Most particles are far from every wall (`near_walls`);
+                    // a wall neither near nor touched has no contact to
+                    // find or to clear.
+                    let near = near.map_or(every_wall, |near| near[offset]);
                     if near | *touching == 0 {
                         continue;
                     }
+                    let i = first + offset;
                     let body = &bodies[i];
                     let mut mask = 0u64;
-                    for (w, wall) in walls.iter().enumerate() {
-                        // (a wall neither near nor touched has no contact
-                        // to find or to clear)
-                        if (near | *touching) & wall_bit(w) == 0 {
-                            continue;
-                        }
+                    for w in walls_in(near | *touching, n_walls) {
+                        let wall = &walls[w];
                         let slot = offset * n_walls + w;
                         let geometry = if body.sphere {
                             sphere_wall(body, wall)

@@ -88,6 +88,25 @@ pub fn wall_bit(w: usize) -> u64 {
     1u64 << w.min(63)
 }
 
+/// The walls whose bits `mask` has set, in ascending order, of `n_walls`
+/// walls (bit 63 stands for walls 63 and beyond, [`wall_bit`]): one turn
+/// per set bit, not one per wall.
+#[inline]
+pub fn walls_in(mask: u64, n_walls: usize) -> impl Iterator<Item = usize> {
+    let low = mask & !wall_bit(63);
+    let bits = std::iter::successors((low != 0).then_some(low), |&bits| {
+        let rest = bits & (bits - 1);
+        (rest != 0).then_some(rest)
+    });
+    let beyond = if mask & wall_bit(63) != 0 {
+        63..n_walls
+    } else {
+        0..0
+    };
+    bits.map(|bits| bits.trailing_zeros() as usize)
+        .chain(beyond)
+}
+
 impl Wall {
     pub fn new(
         point: Vector3<f64>,
@@ -188,5 +207,39 @@ impl Wall {
             };
             self.velocity = self.normal * speed.clamp(-max_velocity, max_velocity);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `walls_in` lists exactly the walls w whose `wall_bit(w)` the mask
+    /// has, ascending: for every mask over 5 walls, for masks over 70 walls
+    /// (walls 63 to 69 share bit 63), and none for an empty mask.
+    #[test]
+    fn walls_in_lists_the_walls_of_the_set_bits_in_order() {
+        let by_filter = |mask: u64, n: usize| -> Vec<usize> {
+            (0..n).filter(|&w| mask & wall_bit(w) != 0).collect()
+        };
+        for mask in 0..32u64 {
+            assert_eq!(walls_in(mask, 5).collect::<Vec<_>>(), by_filter(mask, 5));
+        }
+        let masks = [
+            0,
+            1,
+            wall_bit(63),
+            wall_bit(62) | wall_bit(63),
+            0x8000_0000_0000_0105,
+        ];
+        for mask in masks {
+            assert_eq!(walls_in(mask, 70).collect::<Vec<_>>(), by_filter(mask, 70));
+        }
+        let expected = vec![0, 2, 8, 63, 64, 65, 66, 67, 68, 69];
+        assert_eq!(
+            walls_in(0x8000_0000_0000_0105, 70).collect::<Vec<_>>(),
+            expected
+        );
+        assert_eq!(walls_in(0, 70).count(), 0);
     }
 }
