@@ -23,7 +23,7 @@
 //!   (`tests/dem_gather.rs` compares one and two threads).
 
 use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX_OVERLAP_RATIO};
-use crate::dem::boundary::wall::wall_bit;
+use crate::dem::boundary::wall::walls_in;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
 use crate::dem::pair_loop::{
     safe_overlap, CrossContact, PairFailure, PairLoop, PairSlots, PAIR_CHUNK,
@@ -474,12 +474,9 @@ impl DemSystem {
     ) {
         let n_walls = self.walls.len();
         let touching = self.wall_touching.get(m).copied().unwrap_or(0);
-        // (most particles touch no wall: the whole loop is skipped)
-        let walls = if touching == 0 { 0 } else { n_walls };
-        for (w, sums) in wall_sums.iter_mut().enumerate().take(walls) {
-            if touching & wall_bit(w) == 0 {
-                continue;
-            }
+        // (most particles touch no wall: the loop has no turn)
+        for w in walls_in(touching, n_walls) {
+            let sums = &mut wall_sums[w];
             let slot = m * n_walls + w;
             let r = &self.wall_results[slot];
             if r.overlap <= 0.0 {
