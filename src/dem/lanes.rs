@@ -8,6 +8,15 @@ use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinemati
 use super::material::PairLaw;
 use nalgebra::Vector3;
 
+/// Whether this CPU runs the AVX2 versions of the lane loops (the one
+/// check every loop with an AVX2 path asks; the standard library caches
+/// the answer).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub fn has_avx2() -> bool {
+    std::arch::is_x86_feature_detected!("avx2")
+}
+
 /// One number per lane.
 pub type Column<const N: usize> = [f64; N];
 /// One vector per lane, component by component: `v[c][lane]`.

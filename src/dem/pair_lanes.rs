@@ -258,7 +258,7 @@ impl SphereLanes {
     /// the same bits as two to an instruction with SSE2).
     pub fn run(&mut self, dt: f64, periodic: bool) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::dem::lanes::has_avx2() {
             // SAFETY: the CPU has AVX2, checked on the line above.
             unsafe { self.run_avx2(dt, periodic) };
             return;
@@ -475,7 +475,7 @@ mod tests {
     /// lanes after them), some bodies fixed.
     #[test]
     fn the_avx2_load_fills_the_columns_of_the_scalar_load() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
+        if !crate::dem::lanes::has_avx2() {
             return;
         }
         let u = |m: usize| uniform(m) - 0.5;
@@ -547,7 +547,7 @@ mod tests {
                     Vector3::x(),
                     "coincident centres"
                 );
-                if !std::arch::is_x86_feature_detected!("avx2") {
+                if !crate::dem::lanes::has_avx2() {
                     continue;
                 }
                 let mut avx2 = loaded(batch, cell);

@@ -270,7 +270,7 @@ impl PairLoop<'_> {
         // In open space on a CPU with AVX2, four pairs at a time up to the
         // last few (`pair_sieve`), with the same outcome for every pair.
         #[cfg(target_arch = "x86_64")]
-        let (mut touching, mut ended, start) = if !PERIODIC && pair_sieve::has_avx2() {
+        let (mut touching, mut ended, start) = if !PERIODIC && crate::dem::lanes::has_avx2() {
             let pairs = (pair_i, pair_j, was_touching);
             let lists = (&mut *touching_slots, &mut *ended_slots);
             // SAFETY: the CPU has AVX2, checked on the line above.
@@ -324,7 +324,7 @@ impl PairLoop<'_> {
             (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
         }
         #[cfg(target_arch = "x86_64")]
-        let transposed = self.cell.is_none() && pair_sieve::has_avx2();
+        let transposed = self.cell.is_none() && crate::dem::lanes::has_avx2();
         #[cfg(not(target_arch = "x86_64"))]
         let transposed = false;
         for batch in touching.chunks(BATCH) {
@@ -956,7 +956,7 @@ mod ellipsoid_lane_tests {
             }
             lanes.run_portable();
             #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if crate::dem::lanes::has_avx2() {
                 // SAFETY: AVX2 is present, checked above.
                 unsafe { avx2.run_avx2() };
                 for (lane, (a, b, ..)) in pairs.iter().enumerate() {

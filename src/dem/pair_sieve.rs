@@ -50,12 +50,6 @@ const fn compacted_lanes() -> [u64; 16] {
     table
 }
 
-/// Whether this CPU runs [`sieve_avx2`].
-#[inline]
-pub fn has_avx2() -> bool {
-    std::arch::is_x86_feature_detected!("avx2")
-}
-
 /// Pass 1 over the first `4 ⌊len/4⌋` pairs of a chunk (`pair_i`, `pair_j`,
 /// `was_touching`, each `len ≤ PAIR_CHUNK` long): the slots of the pairs
 /// that touch (second body below `end`) appended to `lists.0`, those whose
@@ -67,7 +61,7 @@ pub fn has_avx2() -> bool {
 /// If a pair names a body beyond `bodies` (the loads must stay inside).
 ///
 /// # Safety
-/// The CPU must support AVX2 ([`has_avx2`]).
+/// The CPU must support AVX2 ([`crate::dem::lanes::has_avx2`]).
 #[target_feature(enable = "avx2")]
 pub unsafe fn sieve_avx2(
     bodies: &[ContactBody],
@@ -203,7 +197,7 @@ mod tests {
 
     #[test]
     fn the_sieve_lists_the_scalar_pass_slots() {
-        if !has_avx2() {
+        if !crate::dem::lanes::has_avx2() {
             return;
         }
         let (mut checked_touching, mut checked_ended) = (0, 0);
@@ -233,7 +227,7 @@ mod tests {
     #[test]
     #[should_panic(expected = "pair with body")]
     fn a_pair_beyond_the_bodies_is_refused() {
-        if !has_avx2() {
+        if !crate::dem::lanes::has_avx2() {
             panic!("pair with body (no AVX2 here)");
         }
         let (bodies, pair_i, mut pair_j, was) = chunk(8, 1);

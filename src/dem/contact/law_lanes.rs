@@ -126,7 +126,7 @@ impl LawLanes {
     /// an instruction (the same bits).
     pub fn run(&mut self, dt: f64) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::dem::lanes::has_avx2() {
             // SAFETY: the CPU has AVX2, checked on the line above.
             unsafe { self.run_avx2(dt) };
             return;

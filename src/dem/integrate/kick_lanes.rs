@@ -153,7 +153,7 @@ pub fn kick_particle(k: &KickFactors, c: &mut KickChunk<'_>, p: usize, accelerat
 /// same bits).
 pub fn kick_chunk(k: &KickFactors, mut c: KickChunk<'_>, accelerations: bool) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::dem::lanes::has_avx2() {
         // SAFETY: the CPU has AVX2, checked on the line above.
         unsafe { kick_chunk_avx2(k, &mut c, accelerations) };
         return;
@@ -404,7 +404,7 @@ mod tests {
         );
         assert!(a.iter().all(|a| *a == Vector3::repeat(7.0)));
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::dem::lanes::has_avx2() {
             // SAFETY: AVX2 is present, checked above.
             let avx2 = kicked(&input, |c| unsafe { kick_chunk_avx2(&k, c, true) });
             assert!(bits(&avx2) == bits(&reference));

@@ -27,7 +27,7 @@ pub const LANES: usize = 32;
 /// instruction (the same IEEE operations, so the same bits).
 pub fn turn_all(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if crate::dem::lanes::has_avx2() {
         // SAFETY: the CPU has AVX2, checked on the line above.
         unsafe { turn_all_avx2(q, w, dt) };
         return;
@@ -161,7 +161,7 @@ mod tests {
         let turned = (0..q0.len()).filter(|k| portable[*k] != q0[*k]).count();
         assert_eq!(turned, q0.len() - at_rest.count());
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if crate::dem::lanes::has_avx2() {
             let mut avx2 = q0.clone();
             // SAFETY: AVX2 is present, checked above.
             unsafe { turn_all_avx2(&mut avx2, &w, DT) };
