@@ -208,7 +208,6 @@ impl DemSystem {
         // (the energy audit reads the velocities at the force instant)
         let skip_accelerations = self.gather_scratch.skip_pair_results && self.energy.disabled;
         let kick = (self.gravity, self.background_damping, self.dt);
-        let is_bad = |x: &_, v: &_, w: &_| bounds.is_bad(x, v, w);
         let bad = if drift_ahead && self.periodic.is_none() && self.energy.disabled {
             let mut bad = None;
             let drifted = self.watched_drift(|particles, watch, bodies| {
@@ -216,7 +215,7 @@ impl DemSystem {
                     particles,
                     kick,
                     !skip_accelerations,
-                    is_bad,
+                    &bounds,
                     watch,
                     bodies,
                 );
@@ -226,7 +225,7 @@ impl DemSystem {
             self.drifted_ahead = Some(drifted);
             bad
         } else {
-            integrate::kick_watched(&mut self.particles, kick, !skip_accelerations, is_bad)
+            integrate::kick_watched(&mut self.particles, kick, !skip_accelerations, &bounds)
         };
         self.accelerations_stale = skip_accelerations;
         self.drift_pending = true;
@@ -755,8 +754,8 @@ impl DemSystem {
     /// What makes a particle's state bad (`check_state`): a NaN or Inf,
     /// or a position outside the domain (not in a periodic cell, whose
     /// positions are wrapped).
-    fn state_bounds(&self) -> StateBounds {
-        StateBounds {
+    fn state_bounds(&self) -> integrate::StateBounds {
+        integrate::StateBounds {
             lower: self.domain.0,
             upper: self.domain.1,
             bounded: self.periodic.is_none(),
@@ -764,7 +763,7 @@ impl DemSystem {
     }
 
     /// NaN/Inf, particles outside the domain, energy blow-up. `bad` is the
-    /// first particle the kick found bad ([`StateBounds`]).
+    /// first particle the kick found bad ([`integrate::StateBounds`]).
     fn check_state(&self, bad: Option<usize>) -> Result<()> {
         let p = &self.particles;
         let (lower, upper) = self.domain;
@@ -1042,32 +1041,6 @@ pub(crate) struct Drifted {
     moved_beyond_skin: Option<bool>,
     /// The drift wrote the pair loop's body records.
     bodies_current: bool,
-}
-
-/// The state check of every particle after the kick
-/// ([`DemSystem::check_state`]): the domain box (m) and whether it bounds.
-#[derive(Clone, Copy)]
-struct StateBounds {
-    lower: Vector3<f64>,
-    upper: Vector3<f64>,
-    bounded: bool,
-}
-
-impl StateBounds {
-    /// A NaN or Inf in x, v or ω (any component makes the sum non-finite),
-    /// or x outside the box.
-    #[inline]
-    fn is_bad(&self, x: &Vector3<f64>, v: &Vector3<f64>, w: &Vector3<f64>) -> bool {
-        let (lower, upper) = (self.lower, self.upper);
-        let finite = (x.sum() + v.sum() + w.sum()).is_finite();
-        let inside = (x.x >= lower.x)
-            & (x.x <= upper.x)
-            & (x.y >= lower.y)
-            & (x.y <= upper.y)
-            & (x.z >= lower.z)
-            & (x.z <= upper.z);
-        !finite | (self.bounded & !inside)
-    }
 }
 
 /// The `wall_touching` masks of the slots in `results` (after a restart).

@@ -59,7 +59,10 @@ use rayon::prelude::*;
 use turn_lanes::turn_all;
 
 mod kick_lanes;
+mod state_check;
 mod turn_lanes;
+
+pub use state_check::StateBounds;
 
 /// Particles per parallel task.
 const CHUNK: usize = 1024;
@@ -82,7 +85,7 @@ pub fn kick_watched(
     particles: &mut Particles,
     (gravity, alpha, dt): (Vector3<f64>, f64, f64),
     accelerations: bool,
-    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
+    bounds: &StateBounds,
 ) -> Option<usize> {
     let factors = KickFactors::new(gravity, alpha, dt);
     let (reads, _, m) = split_for_integration(particles);
@@ -100,7 +103,9 @@ pub fn kick_watched(
         let state = (&mut *v, &mut *w, a, alpha_dot);
         let chunk = reads.chunk(particles.clone(), state, &orientation[particles]);
         kick_chunk(&factors, chunk, accelerations);
-        first_bad(&position[base..base + v.len()], v, w, &is_bad).map(|k| base + k)
+        bounds
+            .first_bad(&position[base..base + v.len()], v, w)
+            .map(|k| base + k)
     })
     .min()
 }
@@ -220,23 +225,6 @@ type KickState<'a> = (
     &'a mut [Vector3<f64>],
 );
 
-/// The state check of a kicked chunk: the first particle (index in the
-/// chunk) whose position x and new velocities v, ω `is_bad` flags.
-#[inline]
-fn first_bad(
-    x: &[Vector3<f64>],
-    v: &[Vector3<f64>],
-    w: &[Vector3<f64>],
-    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool,
-) -> Option<usize> {
-    // (a plain loop without a branch per particle until one is found)
-    let states = || x.iter().zip(v.iter()).zip(w.iter());
-    if !states().fold(false, |any, ((x, v), w)| any | is_bad(x, v, w)) {
-        return None;
-    }
-    states().position(|((x, v), w)| is_bad(x, v, w))
-}
-
 /// [`kick_watched`] and then, chunk by chunk while the chunk's state is
 /// still in the cache, the next step's [`drift_watched`] (dt is both
 /// steps' time step): the same arithmetic in the same order per particle
@@ -253,7 +241,7 @@ pub fn kick_and_drift_watched(
     particles: &mut Particles,
     (gravity, alpha, dt): (Vector3<f64>, f64, f64),
     accelerations: bool,
-    is_bad: impl Fn(&Vector3<f64>, &Vector3<f64>, &Vector3<f64>) -> bool + Sync,
+    bounds: &StateBounds,
     watch: Option<&DisplacementWatch>,
     bodies: &mut Vec<ContactBody>,
 ) -> (Option<usize>, bool) {
@@ -275,7 +263,7 @@ pub fn kick_and_drift_watched(
         let base = particles.start;
         let state = (&mut *v, &mut *w, a, alpha_dot);
         kick_chunk(&factors, reads.chunk(particles, state, q), accelerations);
-        if let Some(k) = first_bad(x, v, w, &is_bad) {
+        if let Some(k) = bounds.first_bad(x, v, w) {
             return (Some(base + k), false);
         }
         let chunk = DriftChunk {
