@@ -48,8 +48,50 @@ const _: () = assert!(std::mem::offset_of!(ContactBody, velocity) == 32);
 const _: () = assert!(std::mem::offset_of!(ContactBody, mass) == 56);
 const _: () = assert!(std::mem::offset_of!(ContactBody, angular_velocity) == 64);
 
+const _: () = assert!(std::mem::offset_of!(ContactBody, material) == 88);
+const _: () = assert!(std::mem::offset_of!(ContactBody, sphere) == 92);
+const _: () = assert!(std::mem::offset_of!(ContactBody, fixed) == 93);
+
 /// `f64` words per [`ContactBody`] (96 bytes).
 pub const RECORD_WORDS: usize = 12;
+
+/// Word 11 of a record as a 64-bit pattern (little-endian, x86-64): the
+/// material index in bytes 0–3, the sphere and fixed flags in bytes 4 and
+/// 5, the two padding bytes zero.
+#[inline(always)]
+pub fn flags_word(material: u32, sphere: bool, fixed: bool) -> u64 {
+    u64::from(material) | u64::from(sphere) << 32 | u64::from(fixed) << 40
+}
+
+/// Write the record of a particle at position x, velocity v, angular
+/// velocity ω with radius, mass and [`flags_word`] `flags`, as three
+/// stores of four words: the fields of [`BodyConstants::body`], with the
+/// padding bytes zero.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn write_record_avx2(
+    body: &mut ContactBody,
+    (x, v, w): (&Vector3<f64>, &Vector3<f64>, &Vector3<f64>),
+    (radius, mass): (f64, f64),
+    flags: u64,
+) {
+    use std::arch::x86_64::*;
+    let three = _mm256_setr_epi64x(-1, -1, -1, 0);
+    let words = body as *mut ContactBody as *mut f64;
+    // SAFETY: each masked load reads the three components of one vector;
+    // the record is 32-byte aligned and 12 words long (asserted above).
+    unsafe {
+        let load = |v: &Vector3<f64>| _mm256_maskload_pd(v.as_ptr(), three);
+        let with = |a: __m256d, last: f64| _mm256_blend_pd::<0b1000>(a, _mm256_set1_pd(last));
+        _mm256_store_pd(words, with(load(x), radius));
+        _mm256_store_pd(words.add(4), with(load(v), mass));
+        _mm256_store_pd(words.add(8), with(load(w), f64::from_bits(flags)));
+    }
+}
 
 /// Particles per parallel task of the refresh.
 const REFRESH_CHUNK: usize = 4096;

@@ -58,6 +58,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use rayon::prelude::*;
 use turn_lanes::turn_all;
 
+mod drift_lanes;
 mod kick_lanes;
 mod state_check;
 mod turn_lanes;
@@ -461,6 +462,8 @@ struct DriftChunk<'a> {
 /// The drift of the chunk of particles from index `base` on (`c`; the
 /// constants of all particles), its body records written, and whether one
 /// of them has moved beyond the bound of `watch` (false without one).
+/// With AVX2 the same loops are compiled for it (`drift_lanes`: the same
+/// IEEE operations, so the same bits).
 #[inline]
 fn drift_chunk_watched(
     c: DriftChunk<'_>,
@@ -469,23 +472,21 @@ fn drift_chunk_watched(
     watch: Option<&DisplacementWatch>,
     base: usize,
 ) -> bool {
-    let (x, v, w) = (c.position, c.velocity, c.angular_velocity);
-    drift_chunk(x, c.orientation, v, w, dt);
-    // (everything sliced to the chunk's length: no bounds check per particle)
-    let n = x.len();
-    let (bodies, v, w) = (&mut c.bodies[..n], &v[..n], &w[..n]);
+    let n = c.position.len();
     let constants = constants.part(base..base + n);
-    for (k, body) in bodies.iter_mut().enumerate() {
-        *body = constants.body(k, &x[k], &v[k], &w[k]);
-    }
-    let Some(watch) = watch else {
-        return false;
-    };
-    let reference = watch.reference.get(base..base + n).unwrap_or(&[]);
-    // (a plain loop without a branch per particle)
-    x.iter().zip(reference).fold(false, |moved, (x, x0)| {
-        moved | ((x - x0).norm_squared() > watch.limit_squared)
-    })
+    let reference = watch.map(|watch| {
+        let reference = watch.reference.get(base..base + n).unwrap_or(&[]);
+        (reference, watch.limit_squared)
+    });
+    turn_all(c.orientation, c.angular_velocity, dt);
+    drift_lanes::drift_and_record(
+        c.position,
+        (c.velocity, c.angular_velocity),
+        dt,
+        &constants,
+        c.bodies,
+        reference,
+    )
 }
 
 /// The drift in a periodic cell deformed over the step by the map

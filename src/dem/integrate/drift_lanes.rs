@@ -1,0 +1,265 @@
+//! The drift of a chunk of particles as the step without pair results runs
+//! it (`integrate::drift_watched`, `kick_and_drift_watched`): the new
+//! positions `x_{n+1} = x_n + Δt v_{n+1/2}`, the body records of the pair
+//! loop, and the neighbour list's displacement test, in loops the compiler
+//! vectorises.
+//!
+//! The positions are advanced as one flat run of components (x₀, y₀, z₀,
+//! x₁, …), four numbers per instruction with AVX2; the same IEEE
+//! operations as the vector update `x += v Δt` component by component, so
+//! the same bits. The displacement test `|x − x₀|² > limit` is screened
+//! the same way: with `M` the largest squared component of any
+//! displacement, `|x − x₀|² ≤ 3M` — in floating point below `3.001 M`
+//! (three sums of terms ≤ M round up by at most a factor (1 + 2⁻⁵²)²) — so
+//! when `3.001 M ≤ limit` no particle has moved beyond it; otherwise (the
+//! steps before a rebuild) the exact test decides, particle by particle.
+
+#[cfg(target_arch = "x86_64")]
+use super::super::contact::body::{flags_word, write_record_avx2};
+use super::super::contact::body::{BodyConstants, ContactBody};
+#[cfg(target_arch = "x86_64")]
+use super::super::particles::ParticleShape;
+use nalgebra::Vector3;
+
+/// The positions `x` advanced by `Δt v`, the records `bodies` of the
+/// moved particles written from them, the velocities `(v, ω)` and the
+/// constants (all slices of the chunk), and whether some particle has
+/// moved beyond the bound `reference` = (positions of the last build,
+/// squared limit, m²) gives (false without one).
+pub fn drift_and_record(
+    x: &mut [Vector3<f64>],
+    (v, w): (&[Vector3<f64>], &[Vector3<f64>]),
+    dt: f64,
+    constants: &BodyConstants,
+    bodies: &mut [ContactBody],
+    reference: Option<(&[Vector3<f64>], f64)>,
+) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    if crate::dem::lanes::has_avx2() {
+        // SAFETY: the CPU has AVX2, checked on the line above.
+        return unsafe { drift_and_record_avx2(x, (v, w), dt, constants, bodies, reference) };
+    }
+    drift_and_record_inline(x, (v, w), dt, constants, bodies, reference)
+}
+
+/// [`drift_and_record`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn drift_and_record_avx2(
+    x: &mut [Vector3<f64>],
+    velocities: (&[Vector3<f64>], &[Vector3<f64>]),
+    dt: f64,
+    constants: &BodyConstants,
+    bodies: &mut [ContactBody],
+    reference: Option<(&[Vector3<f64>], f64)>,
+) -> bool {
+    let n = x.len();
+    let (v, w, bodies) = (&velocities.0[..n], &velocities.1[..n], &mut bodies[..n]);
+    advance(x, v, dt);
+    let c = constants;
+    let (radius, mass, material) = (&c.radius[..n], &c.mass[..n], &c.material[..n]);
+    let (shape, fixed) = (&c.shape[..n], &c.fixed[..n]);
+    for (k, body) in bodies.iter_mut().enumerate() {
+        let sphere = shape[k] == ParticleShape::Sphere;
+        let flags = flags_word(material[k] as u32, sphere, fixed[k]);
+        // SAFETY: the CPU has AVX2 (this function's contract).
+        unsafe { write_record_avx2(body, (&x[k], &v[k], &w[k]), (radius[k], mass[k]), flags) };
+    }
+    reference.is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
+}
+
+#[inline(always)]
+fn drift_and_record_inline(
+    x: &mut [Vector3<f64>],
+    (v, w): (&[Vector3<f64>], &[Vector3<f64>]),
+    dt: f64,
+    constants: &BodyConstants,
+    bodies: &mut [ContactBody],
+    reference: Option<(&[Vector3<f64>], f64)>,
+) -> bool {
+    let n = x.len();
+    let (v, w, bodies) = (&v[..n], &w[..n], &mut bodies[..n]);
+    advance(x, v, dt);
+    for (k, body) in bodies.iter_mut().enumerate() {
+        *body = constants.body(k, &x[k], &v[k], &w[k]);
+    }
+    reference.is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
+}
+
+/// `x += Δt v` over the flat runs of components.
+#[inline(always)]
+fn advance(x: &mut [Vector3<f64>], v: &[Vector3<f64>], dt: f64) {
+    let velocity: &[f64] = bytemuck::cast_slice(v);
+    for (x, v) in bytemuck::cast_slice_mut::<_, f64>(x)
+        .iter_mut()
+        .zip(velocity)
+    {
+        *x += v * dt;
+    }
+}
+
+/// Whether some particle is more than `√limit` away from its reference
+/// position `x0` (module doc: screened, then exact).
+#[inline(always)]
+fn moved_beyond(x: &[Vector3<f64>], x0: &[Vector3<f64>], limit: f64) -> bool {
+    let n = x.len().min(x0.len());
+    let (now, then): (&[f64], &[f64]) = (
+        bytemuck::cast_slice(&x[..n]),
+        bytemuck::cast_slice(&x0[..n]),
+    );
+    let mut largest = [0.0f64; 4];
+    let blocks = now.chunks_exact(4).zip(then.chunks_exact(4));
+    for (a, b) in blocks {
+        for k in 0..4 {
+            let d = a[k] - b[k];
+            let square = d * d;
+            largest[k] = if square > largest[k] {
+                square
+            } else {
+                largest[k]
+            };
+        }
+    }
+    let tail = 4 * (now.len() / 4);
+    for (a, b) in now[tail..].iter().zip(&then[tail..]) {
+        let d = a - b;
+        largest[0] = largest[0].max(d * d);
+    }
+    let bound = largest.iter().fold(0.0f64, |m, &s| m.max(s));
+    if 3.001 * bound <= limit {
+        return false;
+    }
+    // (a plain loop without a branch per particle)
+    x[..n].iter().zip(&x0[..n]).fold(false, |moved, (x, x0)| {
+        moved | ((x - x0).norm_squared() > limit)
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn u(k: usize) -> f64 {
+        (k as f64 * 0.618_033_988_749_895).fract() - 0.5
+    }
+
+    fn vectors(n: usize, seed: usize, scale: f64) -> Vec<Vector3<f64>> {
+        (0..n)
+            .map(|k| {
+                Vector3::new(u(3 * k + seed), u(3 * k + seed + 1), u(3 * k + seed + 2)) * scale
+            })
+            .collect()
+    }
+
+    /// The dispatched drift (AVX2 on a CPU that has it) gives the bits of
+    /// the portable loops: positions, and every field of every record —
+    /// spheres and ellipsoids, fixed and free, four materials — for chunks
+    /// of 0 to 13 particles (whole blocks of four numbers and the tails).
+    #[test]
+    fn the_dispatched_drift_writes_the_bits_of_the_portable_one() {
+        use crate::dem::particles::ParticleShape;
+        for n in 0..14 {
+            let x = vectors(n, 1, 1e-2);
+            let (v, w) = (vectors(n, 7, 3.0), vectors(n, 13, 50.0));
+            let radius: Vec<f64> = (0..n).map(|k| 1e-3 * (1.0 + u(k))).collect();
+            let mass: Vec<f64> = (0..n).map(|k| 1e-5 * (1.0 + u(k + 3))).collect();
+            let material: Vec<usize> = (0..n).map(|k| k % 4).collect();
+            let shape: Vec<ParticleShape> = (0..n)
+                .map(|k| {
+                    if k % 3 == 1 {
+                        ParticleShape::Ellipsoid
+                    } else {
+                        ParticleShape::Sphere
+                    }
+                })
+                .collect();
+            let fixed: Vec<bool> = (0..n).map(|k| k % 5 == 2).collect();
+            let constants = BodyConstants {
+                radius: &radius,
+                mass: &mass,
+                material: &material,
+                shape: &shape,
+                fixed: &fixed,
+            };
+            let run = |dispatched: bool| {
+                let mut x = x.clone();
+                let mut bodies = vec![ContactBody::default(); n];
+                let velocities = (&v[..], &w[..]);
+                if dispatched {
+                    drift_and_record(&mut x, velocities, 2e-6, &constants, &mut bodies, None);
+                } else {
+                    drift_and_record_inline(
+                        &mut x,
+                        velocities,
+                        2e-6,
+                        &constants,
+                        &mut bodies,
+                        None,
+                    );
+                }
+                (x, bodies)
+            };
+            let ((x_fast, fast), (x_plain, plain)) = (run(true), run(false));
+            let bits = |x: &Vector3<f64>| x.map(f64::to_bits);
+            for k in 0..n {
+                assert_eq!(bits(&x_fast[k]), bits(&x_plain[k]), "{n}: position {k}");
+                let (a, b) = (&fast[k], &plain[k]);
+                assert_eq!(bits(&a.position), bits(&b.position), "{n}: {k}");
+                assert_eq!(bits(&a.velocity), bits(&b.velocity), "{n}: {k}");
+                assert_eq!(
+                    bits(&a.angular_velocity),
+                    bits(&b.angular_velocity),
+                    "{n}: {k}"
+                );
+                assert_eq!(a.radius.to_bits(), b.radius.to_bits(), "{n}: {k}");
+                assert_eq!(a.mass.to_bits(), b.mass.to_bits(), "{n}: {k}");
+                assert_eq!(
+                    (a.material, a.sphere, a.fixed),
+                    (b.material, b.sphere, b.fixed)
+                );
+                assert_eq!(
+                    a.position, x_plain[k],
+                    "{n}: the record holds the new position"
+                );
+            }
+        }
+    }
+
+    /// The screened displacement test answers as the exact one,
+    /// `|x − x₀|² > limit` for some particle, for limits just below, at and
+    /// just above every particle's squared displacement (where the screen
+    /// must hand over to the exact test), far above all of them, and with a
+    /// NaN or an Inf in a position; and on chunks of 1 to 9 particles.
+    #[test]
+    fn the_screened_displacement_test_answers_as_the_exact_one() {
+        for n in 1..10 {
+            let x0 = vectors(n, 3, 1e-2);
+            let displacement = vectors(n, 11, 1e-4);
+            let x: Vec<Vector3<f64>> = x0.iter().zip(&displacement).map(|(a, d)| a + d).collect();
+            let exact = |x: &[Vector3<f64>], limit: f64| {
+                x.iter()
+                    .zip(&x0)
+                    .any(|(x, x0)| (x - x0).norm_squared() > limit)
+            };
+            let mut limits = vec![1.0, 0.0];
+            for (x, x0) in x.iter().zip(&x0) {
+                let d2 = (x - x0).norm_squared();
+                limits.extend([d2, d2 * (1.0 - 1e-15), d2 * (1.0 + 1e-15), 3.0 * d2]);
+            }
+            for &limit in &limits {
+                assert_eq!(
+                    moved_beyond(&x, &x0, limit),
+                    exact(&x, limit),
+                    "{n} {limit}"
+                );
+            }
+            for bad in [f64::NAN, f64::INFINITY] {
+                let mut x = x.clone();
+                x[n / 2].y = bad;
+                for &limit in &limits {
+                    assert_eq!(moved_beyond(&x, &x0, limit), exact(&x, limit), "{n} {bad}");
+                }
+            }
+        }
+    }
+}
