@@ -1,5 +1,5 @@
-//! The kick of a chunk of particles, free spheres [`LANES`] at a time in
-//! SIMD lanes.
+//! The kick of a chunk of particles, free spheres [`LANES`] at a time as
+//! flat runs of components.
 //!
 //! A free sphere's kick is a dozen products and sums and four divisions
 //! (1/m and the torque over the three principal moments, eq. 29 of the
@@ -7,25 +7,24 @@
 //! the loop over a chunk — indexing eight arrays, branching on the shape
 //! and on fixity — was 16 % of the instructions of the 30,000-sphere bench
 //! (cachegrind). A batch of [`LANES`] particles that are all free spheres
-//! is copied component by component (structure of arrays), one loop of
-//! fixed length runs [`sphere_kick`] on every lane — the compiler
-//! vectorises it, four particles per instruction with AVX2 — and the new
-//! velocities (and accelerations) are copied back. Any other batch (an
-//! ellipsoid or a fixed particle in it), and the chunk's last particles,
-//! take [`kick_particle`] one at a time. A lane computes the scalar
-//! expression, so the bits are the same
+//! is updated component by component over the flat runs (x₀, y₀, z₀, x₁,
+//! …) of its velocities, forces, torques and moments, in place
+//! ([`FlatBatch`]): one loop of fixed length that the compiler vectorises,
+//! four components per instruction with AVX2. (Before, each batch was
+//! copied into lanes of structure-of-arrays and back, three times the
+//! instructions of the arithmetic: 83 per particle-step at 30,000 spheres.)
+//! Any other batch (an ellipsoid or a fixed particle in it), and the
+//! chunk's last particles, take [`kick_particle`] one at a time. A
+//! component computes the scalar expression, so the bits are the same
 //! (`tests::lanes_give_the_bits_of_the_scalar_kick`).
 
 use super::super::particles::ParticleShape;
 use super::RigidInertia;
-use crate::dem::lanes::{get, put, Column, Columns3};
+use crate::dem::lanes::Column;
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Particles per batch.
 pub const LANES: usize = 32;
-
-type Lane = Column<LANES>;
-type Lane3 = Columns3<LANES>;
 
 /// What every particle's kick reads besides its own state: eq. (29)'s
 /// factors `decay = (1 − αΔt/2)/(1 + αΔt/2)` and `gain = Δt/(1 + αΔt/2)`
@@ -98,18 +97,6 @@ pub fn spin_kick(
     w * k.decay + t.component_div(inertia) * k.gain
 }
 
-/// Eq. (29) for a free sphere: [`translation_kick`] and [`spin_kick`].
-#[inline(always)]
-pub fn sphere_kick(
-    k: &KickFactors,
-    (v, w): (&Vector3<f64>, &Vector3<f64>),
-    (f, t): (&Vector3<f64>, &Vector3<f64>),
-    m: f64,
-    inertia: &Vector3<f64>,
-) -> (Vector3<f64>, Vector3<f64>) {
-    (translation_kick(k, v, f, m), spin_kick(k, w, t, inertia))
-}
-
 /// The kick of particle `p` of the chunk; its accelerations when
 /// `accelerations` (zero for a fixed particle, which does not move).
 #[inline(always)]
@@ -179,20 +166,18 @@ pub unsafe fn kick_chunk_avx2(k: &KickFactors, c: &mut KickChunk<'_>, accelerati
 #[inline(always)]
 fn kick_chunk_inline(k: &KickFactors, c: &mut KickChunk<'_>, accelerations: bool) {
     let n = c.velocity.len();
-    let mut lanes = SphereKickLanes::default();
+    let mut batch = FlatBatch::new(k);
     let mut start = 0;
     while start + LANES <= n {
-        let batch = start..start + LANES;
-        let free_spheres = c.shape[batch.clone()]
+        let range = start..start + LANES;
+        let free_spheres = c.shape[range.clone()]
             .iter()
             .all(|s| *s == ParticleShape::Sphere)
-            & !c.fixed[batch.clone()].iter().any(|f| *f);
+            & !c.fixed[range.clone()].iter().any(|f| *f);
         if free_spheres {
-            lanes.load(c, start);
-            lanes.run(k);
-            lanes.store(c, start, k, accelerations);
+            batch.kick(k, c, start, accelerations);
         } else {
-            for p in batch {
+            for p in range {
                 kick_particle(k, c, p, accelerations);
             }
         }
@@ -203,79 +188,84 @@ fn kick_chunk_inline(k: &KickFactors, c: &mut KickChunk<'_>, accelerations: bool
     }
 }
 
-/// A batch of free spheres, component by component.
-struct SphereKickLanes {
-    velocity: Lane3,
-    angular_velocity: Lane3,
-    force: Lane3,
-    torque: Lane3,
-    mass: Lane,
-    inertia: Lane3,
-    new_velocity: Lane3,
-    new_angular_velocity: Lane3,
+/// The components of the batch of particles from `start` on, as one run
+/// (sliced to its length: no bounds check per component).
+#[inline(always)]
+fn run(vectors: &[Vector3<f64>], start: usize) -> &[f64] {
+    &bytemuck::cast_slice(&vectors[start..start + LANES])[..COMPONENTS]
 }
 
-impl Default for SphereKickLanes {
-    fn default() -> Self {
-        let lane3 = [[0.0; LANES]; 3];
-        SphereKickLanes {
-            velocity: lane3,
-            angular_velocity: lane3,
-            force: lane3,
-            torque: lane3,
-            mass: [0.0; LANES],
-            inertia: lane3,
-            new_velocity: lane3,
-            new_angular_velocity: lane3,
-        }
-    }
+/// [`run`] to update.
+#[inline(always)]
+fn run_mut(vectors: &mut [Vector3<f64>], start: usize) -> &mut [f64] {
+    &mut bytemuck::cast_slice_mut(&mut vectors[start..start + LANES])[..COMPONENTS]
 }
 
-impl SphereKickLanes {
-    /// Copy in particles `start..start + LANES` of the chunk.
-    #[inline(always)]
-    fn load(&mut self, c: &KickChunk<'_>, start: usize) {
-        for lane in 0..LANES {
-            let p = start + lane;
-            put(&mut self.velocity, lane, c.velocity[p]);
-            put(&mut self.angular_velocity, lane, c.angular_velocity[p]);
-            put(&mut self.force, lane, c.force[p]);
-            put(&mut self.torque, lane, c.torque[p]);
-            self.mass[lane] = c.mass[p];
-            put(&mut self.inertia, lane, c.inertia[p]);
+/// Components per batch: three per particle.
+const COMPONENTS: usize = 3 * LANES;
+
+/// A batch of free spheres kicked as flat runs of components (x₀, y₀, z₀,
+/// x₁, …): every component of v, ω, F, T and the principal moments is
+/// updated by the same expression, so a loop over the run vectorises
+/// without copying the particles into lanes. Only what is per particle
+/// needs spreading over its three components: 1/m (one division per
+/// particle), and gravity repeats with period three.
+struct FlatBatch {
+    /// 1/m of the batch's particles, then spread, `[3p + c] = 1/m_p`.
+    inverse_mass: Column<LANES>,
+    inverse_mass_spread: Column<COMPONENTS>,
+    /// `[3p + c] = g_c`.
+    gravity: Column<COMPONENTS>,
+}
+
+impl FlatBatch {
+    fn new(k: &KickFactors) -> Self {
+        FlatBatch {
+            inverse_mass: [0.0; LANES],
+            inverse_mass_spread: [0.0; COMPONENTS],
+            gravity: std::array::from_fn(|i| k.gravity[i % 3]),
         }
     }
 
-    /// [`sphere_kick`] on every lane (a fixed length: a loop up to a
-    /// variable count does not vectorise).
-    #[inline(always)]
-    fn run(&mut self, k: &KickFactors) {
-        for lane in 0..LANES {
-            let (v, w) = (get(&self.velocity, lane), get(&self.angular_velocity, lane));
-            let (f, t) = (get(&self.force, lane), get(&self.torque, lane));
-            let inertia = get(&self.inertia, lane);
-            let (v_new, w_new) = sphere_kick(k, (&v, &w), (&f, &t), self.mass[lane], &inertia);
-            put(&mut self.new_velocity, lane, v_new);
-            put(&mut self.new_angular_velocity, lane, w_new);
-        }
-    }
-
-    /// Copy the new velocities back to particles `start..start + LANES`,
+    /// [`translation_kick`] and [`spin_kick`] of particles
+    /// `start..start + LANES` of the chunk,
+    /// component by component (the same IEEE operations, so its bits),
     /// with the accelerations, the difference quotients, when asked.
     #[inline(always)]
-    fn store(&self, c: &mut KickChunk<'_>, start: usize, k: &KickFactors, accelerations: bool) {
-        for lane in 0..LANES {
-            let p = start + lane;
-            let (v_new, w_new) = (
-                get(&self.new_velocity, lane),
-                get(&self.new_angular_velocity, lane),
-            );
+    fn kick(&mut self, k: &KickFactors, c: &mut KickChunk<'_>, start: usize, accelerations: bool) {
+        let mass = &c.mass[start..start + LANES];
+        for (inverse, m) in self.inverse_mass.iter_mut().zip(mass) {
+            *inverse = 1.0 / m;
+        }
+        for (spread, inverse) in self
+            .inverse_mass_spread
+            .chunks_exact_mut(3)
+            .zip(&self.inverse_mass)
+        {
+            spread.fill(*inverse);
+        }
+        let (force, torque) = (run(c.force, start), run(c.torque, start));
+        let inertia = run(c.inertia, start);
+        let velocity = run_mut(c.velocity, start);
+        let spin = run_mut(c.angular_velocity, start);
+        let acceleration = run_mut(c.acceleration, start);
+        let angular_acceleration = run_mut(c.angular_acceleration, start);
+        for i in 0..COMPONENTS {
+            let v = velocity[i];
+            // `translation_kick`: v decay + (f (1/m) + g) gain
+            let v_new =
+                v * k.decay + (force[i] * self.inverse_mass_spread[i] + self.gravity[i]) * k.gain;
             if accelerations {
-                c.acceleration[p] = (v_new - c.velocity[p]) * k.inv_dt;
-                c.angular_acceleration[p] = (w_new - c.angular_velocity[p]) * k.inv_dt;
+                acceleration[i] = (v_new - v) * k.inv_dt;
             }
-            c.velocity[p] = v_new;
-            c.angular_velocity[p] = w_new;
+            velocity[i] = v_new;
+            let w = spin[i];
+            // `spin_kick`: ω decay + (T / I) gain
+            let w_new = w * k.decay + (torque[i] / inertia[i]) * k.gain;
+            if accelerations {
+                angular_acceleration[i] = (w_new - w) * k.inv_dt;
+            }
+            spin[i] = w_new;
         }
     }
 }
