@@ -41,6 +41,40 @@ use nalgebra::Vector3;
 /// Contacts per batch: the lanes of a batch (≈ 13 kB) stay in L1.
 pub const BATCH: usize = 32;
 
+/// The precondition of [`SphereLanes::load_open_avx2`] on a chunk: its
+/// pair index arrays and springs of one length, every slot below it, every
+/// body index below `bodies` (a scan of the chunk's indices, eight to an
+/// instruction, once per chunk rather than a bounds check per lane).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub unsafe fn indices_fit_avx2(
+    bodies: usize,
+    pairs: (&[u32], &[u32]),
+    slots: &[u16],
+    springs: usize,
+) -> bool {
+    indices_fit(bodies, pairs, slots, springs)
+}
+
+/// [`indices_fit_avx2`] for the baseline.
+#[inline(always)]
+pub fn indices_fit(
+    bodies: usize,
+    (pair_i, pair_j): (&[u32], &[u32]),
+    slots: &[u16],
+    springs: usize,
+) -> bool {
+    let highest = pair_i.iter().chain(pair_j).copied().max().unwrap_or(0);
+    let last_slot = slots.iter().copied().max().map_or(0, |k| k as usize + 1);
+    pair_i.len() == springs
+        && pair_j.len() == springs
+        && last_slot <= springs
+        && (springs == 0 || (highest as usize) < bodies)
+}
+
 type Lane = Column<BATCH>;
 type Lane3 = Columns3<BATCH>;
 
@@ -161,7 +195,11 @@ impl SphereLanes {
     /// (`tests::the_avx2_load_fills_the_columns_of_the_scalar_load`).
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2; `pair_i`, `pair_j` and `history` have the
+    /// same length, every slot is below it and every body index of
+    /// `pair_i`, `pair_j` is below `bodies.len()` (the caller checks the
+    /// indices once per chunk, [`indices_fit`]; here they are read
+    /// unchecked).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     pub unsafe fn load_open_avx2(
@@ -173,6 +211,12 @@ impl SphereLanes {
     ) {
         use std::arch::x86_64::*;
         assert!(slots.len() <= BATCH);
+        debug_assert!(indices_fit(
+            bodies.len(),
+            (pair_i, pair_j),
+            slots,
+            history.len()
+        ));
         let quads = slots.len() / 4;
         // (the angular velocity and a spring are three words: the fourth
         // is neither read nor stored)
@@ -180,9 +224,15 @@ impl SphereLanes {
         for q in 0..quads {
             let lane = 4 * q;
             let k: [usize; 4] = std::array::from_fn(|l| slots[lane + l] as usize);
-            let a: [&ContactBody; 4] = std::array::from_fn(|l| &bodies[pair_i[k[l]] as usize]);
-            let b: [&ContactBody; 4] = std::array::from_fn(|l| &bodies[pair_j[k[l]] as usize]);
-            let spring: [&Vector3<f64>; 4] = std::array::from_fn(|l| &history[k[l]]);
+            // SAFETY: every slot and body index is in range (the contract).
+            let body = |pairs: &[u32], k: usize| unsafe {
+                bodies.get_unchecked(*pairs.get_unchecked(k) as usize)
+            };
+            let a: [&ContactBody; 4] = std::array::from_fn(|l| body(pair_i, k[l]));
+            let b: [&ContactBody; 4] = std::array::from_fn(|l| body(pair_j, k[l]));
+            // SAFETY: as above.
+            let spring: [&Vector3<f64>; 4] =
+                std::array::from_fn(|l| unsafe { history.get_unchecked(k[l]) });
             // SAFETY: each pointer comes from a reference to a 96-byte,
             // 32-byte aligned record (layout asserted in `contact::body`):
             // words 0–3 are position and radius, 4–7 velocity and mass,
@@ -358,6 +408,41 @@ impl SphereLanes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The gate of the unchecked loads refuses every way a chunk could
+    /// lead them out of range: a slot at or past the chunk's length, a body
+    /// index at or past the number of bodies, index arrays and springs of
+    /// different lengths; and passes a chunk that fits (also with the
+    /// AVX2 build).
+    #[test]
+    fn the_index_gate_refuses_what_would_read_out_of_range() {
+        let (pair_i, pair_j) = (vec![0u32, 1, 2, 2], vec![1u32, 3, 3, 4]);
+        let pairs = (&pair_i[..], &pair_j[..]);
+        assert!(indices_fit(5, pairs, &[0, 3], 4));
+        assert!(indices_fit(5, pairs, &[], 4));
+        assert!(!indices_fit(5, pairs, &[0, 4], 4), "slot past the chunk");
+        assert!(
+            !indices_fit(4, pairs, &[0], 4),
+            "body index past the bodies"
+        );
+        assert!(
+            !indices_fit(5, pairs, &[0], 3),
+            "springs shorter than the pairs"
+        );
+        assert!(
+            !indices_fit(5, (&pair_i[..3], &pair_j[..]), &[0], 4),
+            "pair arrays differ"
+        );
+        assert!(indices_fit(0, (&[], &[]), &[], 0), "an empty chunk");
+        #[cfg(target_arch = "x86_64")]
+        if crate::dem::lanes::has_avx2() {
+            // SAFETY: the CPU has AVX2.
+            unsafe {
+                assert!(indices_fit_avx2(5, pairs, &[0, 3], 4));
+                assert!(!indices_fit_avx2(4, pairs, &[0], 4));
+            }
+        }
+    }
     use crate::dem::boundary::periodic::PeriodicCell;
 
     /// Weyl sequence in [0, 1): deterministic, no dependency.

@@ -324,7 +324,19 @@ impl PairLoop<'_> {
             (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
         }
         #[cfg(target_arch = "x86_64")]
-        let transposed = self.cell.is_none() && crate::dem::lanes::has_avx2();
+        let transposed = self.cell.is_none() && crate::dem::lanes::has_avx2() && {
+            let len = slots.history.len();
+            let pairs = (
+                &self.pair_i[base..base + len],
+                &self.pair_j[base..base + len],
+            );
+            // SAFETY: the CPU has AVX2 (checked just before).
+            let fit = unsafe {
+                super::pair_lanes::indices_fit_avx2(self.bodies.len(), pairs, touching, len)
+            };
+            assert!(fit, "a pair names a body or slot out of range");
+            fit
+        };
         #[cfg(not(target_arch = "x86_64"))]
         let transposed = false;
         for batch in touching.chunks(BATCH) {
@@ -336,7 +348,8 @@ impl PairLoop<'_> {
                         &self.pair_i[base..base + len],
                         &self.pair_j[base..base + len],
                     );
-                    // SAFETY: the CPU has AVX2 (`transposed`).
+                    // SAFETY: the CPU has AVX2 and the indices fit
+                    // (`transposed`).
                     unsafe { lanes.load_open_avx2(self.bodies, pairs, batch, slots.history) };
                 }
             } else {
