@@ -570,6 +570,48 @@ fn a_particle_in_no_pair_feels_its_walls_alone_without_pair_results() {
     }
 }
 
+/// The overlap guard's threshold is taken once per neighbour-list build
+/// (the smallest semi-axis of all particles), not every step: particles
+/// added between steps (then `initialise`, which asks for a new list) are
+/// guarded at their own size. Two small spheres (a tenth of the others'
+/// radius) overlapping by 6 % of their radius, added after ten steps of
+/// two large ones, stop the next step, ordinary or without pair results;
+/// with the large spheres' threshold (5 % of R, five times their
+/// overlap) the guard would not look at them.
+#[test]
+fn the_overlap_guard_takes_the_size_of_particles_added_between_steps() {
+    for lean in [false, true] {
+        let material = friction_material();
+        let large = [
+            seed(Vector3::zeros(), R, Vector3::zeros()),
+            seed(Vector3::new(10.0 * R, 0.0, 0.0), R, Vector3::zeros()),
+        ];
+        let mut s = system(material.clone(), &large, Vec::new(), 2e-8);
+        s.energy.disabled = true;
+        for _ in 0..10 {
+            s.step().unwrap();
+        }
+        let (r, at) = (0.1 * R, Vector3::new(0.0, 20.0 * R, 0.0));
+        let half = Vector3::new(r - 0.03 * r, 0.0, 0.0);
+        for x in [at - half, at + half] {
+            s.particles
+                .push_sphere(&seed(x, r, Vector3::zeros()), material.density);
+        }
+        s.initialise();
+        let outcome = match lean {
+            false => s.step(),
+            true => s.steps_without_pair_results(1),
+        };
+        let message = outcome
+            .expect_err("the guard must stop the step")
+            .to_string();
+        assert!(
+            message.contains("particles 2 and 3") && message.contains("exceeds 5 %"),
+            "{message}"
+        );
+    }
+}
+
 /// Reading the pair results after a step that skipped them is a
 /// programming error, and says so.
 #[test]

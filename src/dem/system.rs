@@ -1018,8 +1018,12 @@ pub struct GatherScratch {
     pairs: Vec<GatherSummary>,
     /// What each chunk of the gather found (wall contacts).
     chunks: Vec<GatherSummary>,
-    /// This evaluation's `pair_loop::safe_overlap` (m), taken once.
+    /// `pair_loop::safe_overlap` (m), taken at each neighbour-list build
+    /// (the radii the list is built for; a particle's size is fixed
+    /// between builds, as the list and the near-wall marks assume), and
+    /// what it was taken for: (list builds, particles).
     safe_overlap: f64,
+    safe_overlap_for: Option<(u64, usize)>,
     walls: Vec<WallSums>,
     /// The particle blocks of the scattered pair loop and what they were
     /// made for: (list builds, blocks, pairs).

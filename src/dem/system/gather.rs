@@ -51,7 +51,12 @@ impl DemSystem {
             self.contacts.energy = vec![ContactEnergy::default(); pairs];
         }
         self.contacts.ensure_touching_flags();
-        self.gather_scratch.safe_overlap = safe_overlap(&self.particles.semi_axes);
+        // (a reduction over every particle: once per build, not per step)
+        let taken_for = Some((self.neighbours.builds, self.particles.len()));
+        if self.gather_scratch.safe_overlap_for != taken_for {
+            self.gather_scratch.safe_overlap = safe_overlap(&self.particles.semi_axes);
+            self.gather_scratch.safe_overlap_for = taken_for;
+        }
         let summaries = &mut self.gather_scratch.pairs;
         summaries.clear();
         summaries.resize(pairs.div_ceil(PAIR_CHUNK), GatherSummary::default());
