@@ -14,76 +14,72 @@
 //! when `3.001 M ≤ limit` no particle has moved beyond it; otherwise (the
 //! steps before a rebuild) the exact test decides, particle by particle.
 
+use super::super::contact::body::BodyConstants;
 #[cfg(target_arch = "x86_64")]
 use super::super::contact::body::{flags_word, write_record_avx2};
-use super::super::contact::body::{BodyConstants, ContactBody};
 #[cfg(target_arch = "x86_64")]
 use super::super::particles::ParticleShape;
+use super::DriftChunk;
 use nalgebra::Vector3;
 
-/// The positions `x` advanced by `Δt v`, the records `bodies` of the
-/// moved particles written from them, the velocities `(v, ω)` and the
-/// constants (all slices of the chunk), and whether some particle has
-/// moved beyond the bound `reference` = (positions of the last build,
-/// squared limit, m²) gives (false without one).
-pub fn drift_and_record(
-    x: &mut [Vector3<f64>],
-    (v, w): (&[Vector3<f64>], &[Vector3<f64>]),
-    dt: f64,
-    constants: &BodyConstants,
-    bodies: &mut [ContactBody],
-    reference: Option<(&[Vector3<f64>], f64)>,
-) -> bool {
+/// What the drift of a chunk reads besides the chunk: the time step Δt
+/// (s), the constants of its particles, and the neighbour list's
+/// displacement bound (the positions of its last build and the squared
+/// limit, m²), if there is one.
+pub struct DriftTerms<'a> {
+    pub dt: f64,
+    pub constants: BodyConstants<'a>,
+    pub reference: Option<(&'a [Vector3<f64>], f64)>,
+}
+
+/// The positions of the chunk advanced by `Δt v`, its body records
+/// written from them, the velocities and the constants, and whether some
+/// particle has moved beyond the bound (false without one). (The chunk's
+/// orientations are the caller's: `turn_lanes`.)
+pub fn drift_and_record(c: DriftChunk<'_>, terms: &DriftTerms) -> bool {
     #[cfg(target_arch = "x86_64")]
     if crate::dem::lanes::has_avx2() {
         // SAFETY: the CPU has AVX2, checked on the line above.
-        return unsafe { drift_and_record_avx2(x, (v, w), dt, constants, bodies, reference) };
+        return unsafe { drift_and_record_avx2(c, terms) };
     }
-    drift_and_record_inline(x, (v, w), dt, constants, bodies, reference)
+    drift_and_record_inline(c, terms)
 }
 
-/// [`drift_and_record`] compiled for AVX2.
+/// [`drift_and_record`] compiled for AVX2, each record written with
+/// [`write_record_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn drift_and_record_avx2(
-    x: &mut [Vector3<f64>],
-    velocities: (&[Vector3<f64>], &[Vector3<f64>]),
-    dt: f64,
-    constants: &BodyConstants,
-    bodies: &mut [ContactBody],
-    reference: Option<(&[Vector3<f64>], f64)>,
-) -> bool {
-    let n = x.len();
-    let (v, w, bodies) = (&velocities.0[..n], &velocities.1[..n], &mut bodies[..n]);
-    advance(x, v, dt);
-    let c = constants;
-    let (radius, mass, material) = (&c.radius[..n], &c.mass[..n], &c.material[..n]);
-    let (shape, fixed) = (&c.shape[..n], &c.fixed[..n]);
-    for (k, body) in bodies.iter_mut().enumerate() {
-        let sphere = shape[k] == ParticleShape::Sphere;
-        let flags = flags_word(material[k] as u32, sphere, fixed[k]);
+unsafe fn drift_and_record_avx2(c: DriftChunk<'_>, terms: &DriftTerms) -> bool {
+    let n = c.position.len();
+    let (x, v, w) = (c.position, &c.velocity[..n], &c.angular_velocity[..n]);
+    advance(x, v, terms.dt);
+    let k = &terms.constants;
+    let (radius, mass, material) = (&k.radius[..n], &k.mass[..n], &k.material[..n]);
+    let (shape, fixed) = (&k.shape[..n], &k.fixed[..n]);
+    for (p, body) in c.bodies[..n].iter_mut().enumerate() {
+        let sphere = shape[p] == ParticleShape::Sphere;
+        let flags = flags_word(material[p] as u32, sphere, fixed[p]);
         // SAFETY: the CPU has AVX2 (this function's contract).
-        unsafe { write_record_avx2(body, (&x[k], &v[k], &w[k]), (radius[k], mass[k]), flags) };
+        unsafe { write_record_avx2(body, (&x[p], &v[p], &w[p]), (radius[p], mass[p]), flags) };
     }
-    reference.is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
+    terms
+        .reference
+        .is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
 }
 
+/// [`drift_and_record`] for the baseline (the records by
+/// `BodyConstants::body`).
 #[inline(always)]
-fn drift_and_record_inline(
-    x: &mut [Vector3<f64>],
-    (v, w): (&[Vector3<f64>], &[Vector3<f64>]),
-    dt: f64,
-    constants: &BodyConstants,
-    bodies: &mut [ContactBody],
-    reference: Option<(&[Vector3<f64>], f64)>,
-) -> bool {
-    let n = x.len();
-    let (v, w, bodies) = (&v[..n], &w[..n], &mut bodies[..n]);
-    advance(x, v, dt);
-    for (k, body) in bodies.iter_mut().enumerate() {
-        *body = constants.body(k, &x[k], &v[k], &w[k]);
+fn drift_and_record_inline(c: DriftChunk<'_>, terms: &DriftTerms) -> bool {
+    let n = c.position.len();
+    let (x, v, w) = (c.position, &c.velocity[..n], &c.angular_velocity[..n]);
+    advance(x, v, terms.dt);
+    for (p, body) in c.bodies[..n].iter_mut().enumerate() {
+        *body = terms.constants.body(p, &x[p], &v[p], &w[p]);
     }
-    reference.is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
+    terms
+        .reference
+        .is_some_and(|(x0, limit)| moved_beyond(x, x0, limit))
 }
 
 /// `x += Δt v` over the flat runs of components.
@@ -157,7 +153,9 @@ mod tests {
     /// of 0 to 13 particles (whole blocks of four numbers and the tails).
     #[test]
     fn the_dispatched_drift_writes_the_bits_of_the_portable_one() {
+        use crate::dem::contact::body::ContactBody;
         use crate::dem::particles::ParticleShape;
+        use nalgebra::UnitQuaternion;
         for n in 0..14 {
             let x = vectors(n, 1, 1e-2);
             let (v, w) = (vectors(n, 7, 3.0), vectors(n, 13, 50.0));
@@ -182,20 +180,24 @@ mod tests {
                 fixed: &fixed,
             };
             let run = |dispatched: bool| {
-                let mut x = x.clone();
+                let (mut x, mut q) = (x.clone(), vec![UnitQuaternion::identity(); n]);
                 let mut bodies = vec![ContactBody::default(); n];
-                let velocities = (&v[..], &w[..]);
+                let chunk = DriftChunk {
+                    position: &mut x,
+                    orientation: &mut q,
+                    velocity: &v,
+                    angular_velocity: &w,
+                    bodies: &mut bodies,
+                };
+                let terms = DriftTerms {
+                    dt: 2e-6,
+                    constants,
+                    reference: None,
+                };
                 if dispatched {
-                    drift_and_record(&mut x, velocities, 2e-6, &constants, &mut bodies, None);
+                    drift_and_record(chunk, &terms);
                 } else {
-                    drift_and_record_inline(
-                        &mut x,
-                        velocities,
-                        2e-6,
-                        &constants,
-                        &mut bodies,
-                        None,
-                    );
+                    drift_and_record_inline(chunk, &terms);
                 }
                 (x, bodies)
             };

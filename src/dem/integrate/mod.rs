@@ -479,14 +479,12 @@ fn drift_chunk_watched(
         (reference, watch.limit_squared)
     });
     turn_all(c.orientation, c.angular_velocity, dt);
-    drift_lanes::drift_and_record(
-        c.position,
-        (c.velocity, c.angular_velocity),
+    let terms = drift_lanes::DriftTerms {
         dt,
-        &constants,
-        c.bodies,
+        constants,
         reference,
-    )
+    };
+    drift_lanes::drift_and_record(c, &terms)
 }
 
 /// The drift in a periodic cell deformed over the step by the map
