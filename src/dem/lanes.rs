@@ -17,6 +17,19 @@ pub fn has_avx2() -> bool {
     std::arch::is_x86_feature_detected!("avx2")
 }
 
+/// A slice of vectors as the flat run of their components (x₀, y₀, z₀,
+/// x₁, …): what a loop that treats every component alike runs over.
+#[inline(always)]
+pub fn components(vectors: &[Vector3<f64>]) -> &[f64] {
+    bytemuck::cast_slice(vectors)
+}
+
+/// [`components`] to update.
+#[inline(always)]
+pub fn components_mut(vectors: &mut [Vector3<f64>]) -> &mut [f64] {
+    bytemuck::cast_slice_mut(vectors)
+}
+
 /// One number per lane.
 pub type Column<const N: usize> = [f64; N];
 /// One vector per lane, component by component: `v[c][lane]`.

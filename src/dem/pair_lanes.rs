@@ -408,6 +408,7 @@ impl SphereLanes {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dem::boundary::periodic::PeriodicCell;
 
     /// The gate of the unchecked loads refuses every way a chunk could
     /// lead them out of range: a slot at or past the chunk's length, a body
@@ -443,7 +444,6 @@ mod tests {
             }
         }
     }
-    use crate::dem::boundary::periodic::PeriodicCell;
 
     /// Weyl sequence in [0, 1): deterministic, no dependency.
     fn uniform(k: usize) -> f64 {

@@ -323,13 +323,16 @@ impl PairLoop<'_> {
         if uniform_law {
             (0..BATCH).for_each(|lane| lanes.set_law(lane, &self.laws[0]));
         }
+        // (the chunk's pair indices, as the transposed load reads them)
+        #[cfg(target_arch = "x86_64")]
+        let len = slots.history.len();
+        #[cfg(target_arch = "x86_64")]
+        let pairs = (
+            &self.pair_i[base..base + len],
+            &self.pair_j[base..base + len],
+        );
         #[cfg(target_arch = "x86_64")]
         let transposed = self.cell.is_none() && crate::dem::lanes::has_avx2() && {
-            let len = slots.history.len();
-            let pairs = (
-                &self.pair_i[base..base + len],
-                &self.pair_j[base..base + len],
-            );
             // SAFETY: the CPU has AVX2 (checked just before).
             let fit = unsafe {
                 super::pair_lanes::indices_fit_avx2(self.bodies.len(), pairs, touching, len)
@@ -341,17 +344,11 @@ impl PairLoop<'_> {
         let transposed = false;
         for batch in touching.chunks(BATCH) {
             if transposed {
+                // SAFETY: the CPU has AVX2 and the indices fit (`transposed`).
                 #[cfg(target_arch = "x86_64")]
-                {
-                    let len = slots.history.len();
-                    let pairs = (
-                        &self.pair_i[base..base + len],
-                        &self.pair_j[base..base + len],
-                    );
-                    // SAFETY: the CPU has AVX2 and the indices fit
-                    // (`transposed`).
-                    unsafe { lanes.load_open_avx2(self.bodies, pairs, batch, slots.history) };
-                }
+                unsafe {
+                    lanes.load_open_avx2(self.bodies, pairs, batch, slots.history)
+                };
             } else {
                 for (lane, &k) in batch.iter().enumerate() {
                     let k = k as usize;

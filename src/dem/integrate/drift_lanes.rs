@@ -20,6 +20,7 @@ use super::super::contact::body::{flags_word, write_record_avx2};
 #[cfg(target_arch = "x86_64")]
 use super::super::particles::ParticleShape;
 use super::DriftChunk;
+use crate::dem::lanes::{components, components_mut};
 use nalgebra::Vector3;
 
 /// What the drift of a chunk reads besides the chunk: the time step Δt
@@ -84,12 +85,8 @@ fn drift_and_record_inline(c: DriftChunk<'_>, terms: &DriftTerms) -> bool {
 
 /// `x += Δt v` over the flat runs of components.
 #[inline(always)]
-fn advance(x: &mut [Vector3<f64>], v: &[Vector3<f64>], dt: f64) {
-    let velocity: &[f64] = bytemuck::cast_slice(v);
-    for (x, v) in bytemuck::cast_slice_mut::<_, f64>(x)
-        .iter_mut()
-        .zip(velocity)
-    {
+pub(super) fn advance(x: &mut [Vector3<f64>], v: &[Vector3<f64>], dt: f64) {
+    for (x, v) in components_mut(x).iter_mut().zip(components(v)) {
         *x += v * dt;
     }
 }
@@ -99,10 +96,7 @@ fn advance(x: &mut [Vector3<f64>], v: &[Vector3<f64>], dt: f64) {
 #[inline(always)]
 fn moved_beyond(x: &[Vector3<f64>], x0: &[Vector3<f64>], limit: f64) -> bool {
     let n = x.len().min(x0.len());
-    let (now, then): (&[f64], &[f64]) = (
-        bytemuck::cast_slice(&x[..n]),
-        bytemuck::cast_slice(&x0[..n]),
-    );
+    let (now, then) = (components(&x[..n]), components(&x0[..n]));
     let mut largest = [0.0f64; 4];
     let blocks = now.chunks_exact(4).zip(then.chunks_exact(4));
     for (a, b) in blocks {

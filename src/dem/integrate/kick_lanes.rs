@@ -20,7 +20,7 @@
 
 use super::super::particles::ParticleShape;
 use super::RigidInertia;
-use crate::dem::lanes::Column;
+use crate::dem::lanes::{components, components_mut, Column};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Particles per batch.
@@ -192,13 +192,13 @@ fn kick_chunk_inline(k: &KickFactors, c: &mut KickChunk<'_>, accelerations: bool
 /// (sliced to its length: no bounds check per component).
 #[inline(always)]
 fn run(vectors: &[Vector3<f64>], start: usize) -> &[f64] {
-    &bytemuck::cast_slice(&vectors[start..start + LANES])[..COMPONENTS]
+    &components(&vectors[start..start + LANES])[..COMPONENTS]
 }
 
 /// [`run`] to update.
 #[inline(always)]
 fn run_mut(vectors: &mut [Vector3<f64>], start: usize) -> &mut [f64] {
-    &mut bytemuck::cast_slice_mut(&mut vectors[start..start + LANES])[..COMPONENTS]
+    &mut components_mut(&mut vectors[start..start + LANES])[..COMPONENTS]
 }
 
 /// Components per batch: three per particle.
@@ -227,10 +227,10 @@ impl FlatBatch {
         }
     }
 
-    /// [`translation_kick`] and [`spin_kick`] of particles
-    /// `start..start + LANES` of the chunk,
-    /// component by component (the same IEEE operations, so its bits),
-    /// with the accelerations, the difference quotients, when asked.
+    /// [`translation_kick`] and [`spin_kick`] of particles `start..start +
+    /// LANES` of the chunk, component by component (the same IEEE
+    /// operations, so their bits), with the accelerations, the difference
+    /// quotients, when asked.
     #[inline(always)]
     fn kick(&mut self, k: &KickFactors, c: &mut KickChunk<'_>, start: usize, accelerations: bool) {
         let mass = &c.mass[start..start + LANES];

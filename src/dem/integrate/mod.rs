@@ -398,9 +398,7 @@ fn drift_chunk(
     w: &[Vector3<f64>],
     dt: f64,
 ) {
-    for (x, v) in x.iter_mut().zip(v) {
-        *x += v * dt;
-    }
+    drift_lanes::advance(x, v, dt);
     turn_all(q, w, dt);
 }
 

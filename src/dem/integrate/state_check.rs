@@ -12,6 +12,8 @@
 //! particle with the exact test. With AVX2 the screen runs over the
 //! components as flat runs of numbers, four per instruction.
 
+#[cfg(target_arch = "x86_64")]
+use crate::dem::lanes::components;
 use nalgebra::Vector3;
 
 /// The domain box (m) of the state check and whether it bounds (not in a
@@ -51,10 +53,8 @@ impl StateBounds {
         if !self.may_hold_bad(x, v, w) {
             return None;
         }
-        let states = x.iter().zip(v.iter()).zip(w.iter());
-        states
-            .into_iter()
-            .position(|((x, v), w)| self.is_bad(x, v, w))
+        let mut states = x.iter().zip(v.iter()).zip(w.iter());
+        states.position(|((x, v), w)| self.is_bad(x, v, w))
     }
 
     /// The screen of a chunk (module doc): false only when none of its
@@ -64,7 +64,8 @@ impl StateBounds {
         #[cfg(target_arch = "x86_64")]
         if crate::dem::lanes::has_avx2() {
             // SAFETY: the CPU has AVX2.
-            let (finite, (low, high)) = unsafe { screen_avx2(flat(x), flat(v), flat(w)) };
+            let (finite, (low, high)) =
+                unsafe { screen_avx2(components(x), components(v), components(w)) };
             let inside = (0..3).all(|k| (self.lower[k] <= low[k]) & (high[k] <= self.upper[k]));
             return !finite | (self.bounded & !inside);
         }
@@ -72,12 +73,6 @@ impl StateBounds {
         let states = x.iter().zip(v.iter()).zip(w.iter());
         states.fold(false, |any, ((x, v), w)| any | self.is_bad(x, v, w))
     }
-}
-
-/// A slice of vectors as the run of their components (x₀, y₀, z₀, x₁, …).
-#[inline]
-fn flat(vectors: &[Vector3<f64>]) -> &[f64] {
-    bytemuck::cast_slice(vectors)
 }
 
 /// The screen's two findings for the components of x, v and ω (flat runs,
