@@ -846,3 +846,36 @@ fn the_first_bad_particle_is_named_for_any_thread_count() {
         );
     }
 }
+
+/// A wall that leaps away (by more than half the skin, so the near-wall
+/// marks are made anew and no longer mark it near the sphere it touched)
+/// ends that contact at the next evaluation: the contact loop still visits
+/// the sphere, as it holds a contact, clears the slot, and the sphere then
+/// feels gravity alone. (Visiting only the particles near a wall after the
+/// leap would leave the old contact force in place.)
+#[test]
+fn a_contact_with_a_wall_that_leaps_away_ends() {
+    let sphere = seed(Vector3::new(0.0, 0.0, R - 1e-6), R, Vector3::zeros());
+    // (a second sphere far off, so that there is a neighbour list)
+    let other = seed(Vector3::new(0.0, 0.0, 20.0 * R), R, Vector3::zeros());
+    let walls = vec![fixed_wall(Vector3::zeros(), Vector3::z())];
+    let mut s = system(friction_material(), &[sphere, other], walls, 2e-8);
+    s.gravity = Vector3::new(0.0, 0.0, -9.81);
+    s.step().unwrap();
+    assert_eq!(s.walls[0].contacts, 1, "the sphere rests on the floor");
+    assert!(
+        s.particles.acceleration[0].z > 0.0,
+        "pushed up by the floor"
+    );
+    // (the skin is a quarter radius: the leap is 40 skins)
+    s.walls[0].point.z -= 10.0 * R;
+    s.step().unwrap();
+    assert_eq!(s.walls[0].contacts, 0);
+    assert_eq!(s.wall_touching[0], 0);
+    assert_eq!(s.wall_results[0].overlap, 0.0);
+    let a = s.particles.acceleration[0];
+    assert!(
+        (a - s.gravity).norm() <= 1e-12 * 9.81,
+        "free fall after the leap: {a:?}"
+    );
+}

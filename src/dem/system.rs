@@ -599,25 +599,30 @@ impl DemSystem {
             if !self.near_walls.is_valid(&self.walls, builds, n, skin) {
                 self.near_walls.rebuild(
                     &self.walls,
-                    self.neighbours.reference_positions(),
-                    &self.particles.radius,
+                    (
+                        self.neighbours.reference_positions(),
+                        &self.particles.radius,
+                    ),
+                    &self.wall_touching,
                     builds,
                     skin,
                 );
             }
-            Some(&self.near_walls.near)
+            Some(&self.near_walls)
         } else {
             None
         };
         // (the pair loop's body records, current here, hold what a wall
         // contact reads of its particle in one place)
-        let bodies = &self.bodies;
-        let poses = &self.poses;
-        let walls = &self.walls;
-        let n_materials = self.materials.len();
-        let laws = &self.wall_laws;
-        let dt = self.dt;
-        let record_energy = !self.energy.disabled;
+        let wall_loop = WallLoop {
+            bodies: &self.bodies,
+            poses: &self.poses,
+            walls: &self.walls,
+            laws: &self.wall_laws,
+            n_materials: self.materials.len(),
+            dt: self.dt,
+            record_energy: !self.energy.disabled,
+        };
         let every_wall = (0..n_walls).fold(0, |mask, w| mask | wall_bit(w));
         self.wall_history
             .par_chunks_mut(WALL_CHUNK * n_walls)
@@ -629,71 +634,31 @@ impl DemSystem {
                 // Without the audit the law runs in lanes, a batch at a time
                 // (`contact::law_lanes`; each contact writes its own slots,
                 // so the order does not matter).
-                let mut lanes = LawLanes::default();
-                let mut queued = [QueuedWallContact::default(); LAW_LANES];
+                let mut lanes = (
+                    LawLanes::default(),
+                    [QueuedWallContact::default(); LAW_LANES],
+                );
                 let first = c * WALL_CHUNK;
-                let near = near.map(|near| &near[first..first + touching.len()]);
-                for (offset, touching) in touching.iter_mut().enumerate() {
-                    // Most particles are far from every wall (`near_walls`);
-                    // a wall neither near nor touched has no contact to
-                    // find or to clear.
-                    let near = near.map_or(every_wall, |near| near[offset]);
-                    if near | *touching == 0 {
-                        continue;
-                    }
-                    let i = first + offset;
-                    let body = &bodies[i];
-                    let mut mask = 0u64;
-                    for w in walls_in(near | *touching, n_walls) {
-                        let wall = &walls[w];
-                        let slot = offset * n_walls + w;
-                        let geometry = if body.sphere {
-                            sphere_wall(body, wall)
-                        } else {
-                            ellipsoid_wall(&poses[i], wall)
-                        };
-                        let Some((overlap, point, arm, radius_effective)) = geometry else {
-                            if *touching & wall_bit(w) != 0 {
-                                history[slot] = Vector3::zeros();
-                                result[slot] = PairResult::default();
-                            }
-                            continue;
-                        };
-                        mask |= wall_bit(w);
-                        // Body A = particle, body B = wall; normal from A to B.
-                        let n = -wall.normal;
-                        let velocity_particle = body.velocity + body.angular_velocity.cross(&arm);
-                        let kinematics = ContactKinematics {
-                            overlap,
-                            normal: n,
-                            relative_velocity: wall.velocity_at(&point) - velocity_particle,
-                            radius_effective,
-                            mass_effective: body.mass,
-                            previous_overlap: result[slot].overlap,
-                        };
-                        let law = &laws[w * n_materials + body.material as usize];
-                        let contact = QueuedWallContact {
-                            slot,
-                            overlap,
-                            point,
-                            arm,
-                            normal: n,
-                            mass: body.mass,
-                        };
-                        if record_energy {
-                            let f = hertz_mindlin(&kinematics, law, &mut history[slot], dt);
-                            result[slot] = contact.result(&LaneForce::of(&f, history[slot]));
-                            energy[slot] = f.energy();
-                            continue;
-                        }
-                        queued[lanes.load(&kinematics, law, &history[slot])] = contact;
-                        if lanes.is_full() {
-                            wall_laws_in_lanes(&mut lanes, &queued, (history, result), dt);
+                let mut slots = (&mut *history, &mut *result, &mut *energy);
+                match near {
+                    // Most particles are far from every wall: the
+                    // candidates alone can touch one (`near_walls`).
+                    Some(marks) => {
+                        for &i in marks.candidates_in(first..first + touching.len()) {
+                            let (i, near) = (i as usize, marks.near[i as usize]);
+                            let touching = &mut touching[i - first];
+                            wall_loop.particle(i, first, (near, touching), &mut slots, &mut lanes);
                         }
                     }
-                    *touching = mask;
+                    None => {
+                        for (offset, touching) in touching.iter_mut().enumerate() {
+                            let near = (every_wall, touching);
+                            wall_loop.particle(first + offset, first, near, &mut slots, &mut lanes);
+                        }
+                    }
                 }
-                wall_laws_in_lanes(&mut lanes, &queued, (history, result), dt);
+                let (lanes, queued) = &mut lanes;
+                wall_laws_in_lanes(lanes, queued, (history, result), self.dt);
             });
     }
 
@@ -1106,6 +1071,103 @@ impl QueuedWallContact {
             point: self.point,
             normal: self.normal,
         }
+    }
+}
+
+/// What the particle–wall contact loop reads (`DemSystem::wall_forces`).
+struct WallLoop<'a> {
+    bodies: &'a [ContactBody],
+    poses: &'a [EllipsoidPose],
+    walls: &'a [Wall],
+    /// `laws[w * n_materials + material]`.
+    laws: &'a [PairLaw],
+    n_materials: usize,
+    dt: f64,
+    record_energy: bool,
+}
+
+/// A wall chunk's history, result and energy slots (from its first
+/// particle's first wall on).
+type WallSlots<'s> = (
+    &'s mut [Vector3<f64>],
+    &'s mut [PairResult],
+    &'s mut [ContactEnergy],
+);
+
+/// The wall law's lanes and the contacts queued in them.
+type QueuedLanes = (LawLanes, [QueuedWallContact; LAW_LANES]);
+
+impl WallLoop<'_> {
+    /// The wall contacts of particle i (of the wall chunk from particle
+    /// `first` on) with the walls of `near` or of its contact bits
+    /// `touching`: a contact found is queued in `lanes` (the law run when
+    /// they are full) or, with the audit, evaluated at once; a contact
+    /// that has ended is cleared; `touching` becomes the walls touched.
+    #[inline]
+    fn particle(
+        &self,
+        i: usize,
+        first: usize,
+        (near, touching): (u64, &mut u64),
+        (history, result, energy): &mut WallSlots<'_>,
+        (lanes, queued): &mut QueuedLanes,
+    ) {
+        // a wall neither near nor touched has no contact to find or to clear
+        if near | *touching == 0 {
+            return;
+        }
+        let n_walls = self.walls.len();
+        let offset = i - first;
+        let body = &self.bodies[i];
+        let mut mask = 0u64;
+        for w in walls_in(near | *touching, n_walls) {
+            let wall = &self.walls[w];
+            let slot = offset * n_walls + w;
+            let geometry = if body.sphere {
+                sphere_wall(body, wall)
+            } else {
+                ellipsoid_wall(&self.poses[i], wall)
+            };
+            let Some((overlap, point, arm, radius_effective)) = geometry else {
+                if *touching & wall_bit(w) != 0 {
+                    history[slot] = Vector3::zeros();
+                    result[slot] = PairResult::default();
+                }
+                continue;
+            };
+            mask |= wall_bit(w);
+            // Body A = particle, body B = wall; normal from A to B.
+            let n = -wall.normal;
+            let velocity_particle = body.velocity + body.angular_velocity.cross(&arm);
+            let kinematics = ContactKinematics {
+                overlap,
+                normal: n,
+                relative_velocity: wall.velocity_at(&point) - velocity_particle,
+                radius_effective,
+                mass_effective: body.mass,
+                previous_overlap: result[slot].overlap,
+            };
+            let law = &self.laws[w * self.n_materials + body.material as usize];
+            let contact = QueuedWallContact {
+                slot,
+                overlap,
+                point,
+                arm,
+                normal: n,
+                mass: body.mass,
+            };
+            if self.record_energy {
+                let f = hertz_mindlin(&kinematics, law, &mut history[slot], self.dt);
+                result[slot] = contact.result(&LaneForce::of(&f, history[slot]));
+                energy[slot] = f.energy();
+                continue;
+            }
+            queued[lanes.load(&kinematics, law, &history[slot])] = contact;
+            if lanes.is_full() {
+                wall_laws_in_lanes(lanes, queued, (history, result), self.dt);
+            }
+        }
+        *touching = mask;
     }
 }
 

@@ -13,6 +13,13 @@
 //! skips it without computing anything. A wall that turns (an affine wall
 //! under shear) or moves further invalidates the marks, which are then
 //! rebuilt, an O(N · walls) pass.
+//!
+//! The rebuild also lists the *candidates*, the particles with a near wall
+//! or a wall contact then: while the marks hold, no other particle can
+//! touch a wall (no bit) or still hold a contact (the contact loop sets a
+//! particle's contact bits only for the walls it visits), so the contact
+//! loop visits the candidates alone (15 % of the particles of a settled
+//! bed) instead of reading every particle's masks.
 
 use super::wall::{wall_bit, Wall};
 use nalgebra::Vector3;
@@ -29,6 +36,9 @@ pub struct NearWalls {
     /// Bit w of particle i set when wall w is near it (walls beyond the
     /// 64th share the last bit, as in the contact masks).
     pub near: Vec<u64>,
+    /// The particles with a near wall or a wall contact at the rebuild,
+    /// ascending (module doc).
+    candidates: Vec<u32>,
     /// Each wall's point and normal when the marks were made.
     reference: Vec<(Vector3<f64>, Vector3<f64>)>,
     /// `NeighbourList::builds` and the skin (m) when the marks were made.
@@ -54,12 +64,13 @@ impl NearWalls {
 
     /// Mark the near walls of every particle at the reference positions
     /// `reference` (those of the last neighbour-list build), bounding radii
-    /// `radius` (m).
+    /// `radius` (m), and list the candidates: the particles with a near
+    /// wall or a bit of their wall contacts `touching` set (module doc).
     pub fn rebuild(
         &mut self,
         walls: &[Wall],
-        reference: &[Vector3<f64>],
-        radius: &[f64],
+        (reference, radius): (&[Vector3<f64>], &[f64]),
+        touching: &[u64],
         builds: u64,
         skin: f64,
     ) {
@@ -77,11 +88,27 @@ impl NearWalls {
                     });
                 }
             });
+        self.candidates.clear();
+        self.candidates.extend(
+            (0..self.near.len() as u32)
+                .filter(|&i| self.near[i as usize] | touching.get(i as usize).unwrap_or(&0) != 0),
+        );
         self.reference.clear();
         self.reference
             .extend(walls.iter().map(|wall| (wall.point, wall.normal)));
         self.builds = builds;
         self.skin = skin;
+    }
+
+    /// The candidates (module doc) among the particles `range`, ascending.
+    pub fn candidates_in(&self, range: std::ops::Range<usize>) -> &[u32] {
+        let from = self
+            .candidates
+            .partition_point(|&i| (i as usize) < range.start);
+        let to = self
+            .candidates
+            .partition_point(|&i| (i as usize) < range.end);
+        &self.candidates[from..to]
     }
 }
 
@@ -119,7 +146,7 @@ mod tests {
             .collect();
         let radius: Vec<f64> = (0..n).map(|i| 0.05 + 0.02 * jitter(7 * i)).collect();
         let mut marks = NearWalls::default();
-        marks.rebuild(&walls, &reference, &radius, 1, skin);
+        marks.rebuild(&walls, (&reference, &radius), &[], 1, skin);
         assert!(marks.is_valid(&walls, 1, n, skin));
         let marked: usize = marks.near.iter().map(|m| m.count_ones() as usize).sum();
         assert!(marked > 0 && marked < n * walls.len(), "{marked} marks");
@@ -158,7 +185,7 @@ mod tests {
         let reference = vec![Vector3::new(0.0, 0.0, 0.5)];
         let mut marks = NearWalls::default();
         assert!(!marks.is_valid(&walls, 0, 1, skin));
-        marks.rebuild(&walls, &reference, &[0.1], 3, skin);
+        marks.rebuild(&walls, (&reference, &[0.1]), &[], 3, skin);
         assert!(marks.is_valid(&walls, 3, 1, skin));
         assert!(!marks.is_valid(&walls, 4, 1, skin));
         assert!(!marks.is_valid(&walls, 3, 1, 0.2));
@@ -168,5 +195,34 @@ mod tests {
         let mut turned = walls.clone();
         turned[0].normal = Vector3::new(0.0, 1e-3, 1.0).normalize();
         assert!(!marks.is_valid(&turned, 3, 1, skin));
+    }
+
+    /// The candidates are the particles with a near wall or a contact bit,
+    /// in ascending order, and a range gets those inside it.
+    #[test]
+    fn the_candidates_are_the_particles_near_a_wall_or_touching_one() {
+        let skin = 0.1;
+        let walls = vec![Wall::new(
+            Vector3::zeros(),
+            Vector3::z(),
+            0,
+            WallMotion::Fixed,
+        )];
+        // heights 0.05, 0.15, ..., 0.95, radius 0.1: near when z − r < 1.25 skin,
+        // z < 0.225: particles 0 and 1
+        let reference: Vec<Vector3<f64>> = (0..10)
+            .map(|i| Vector3::new(0.0, 0.0, 0.05 + 0.1 * i as f64))
+            .collect();
+        let radius = vec![0.1; 10];
+        // particle 7 still holds a contact (the wall was near it before)
+        let mut touching = vec![0u64; 10];
+        touching[7] = 1;
+        let mut marks = NearWalls::default();
+        marks.rebuild(&walls, (&reference, &radius), &touching, 1, skin);
+        assert_eq!(marks.candidates_in(0..10), &[0, 1, 7]);
+        assert_eq!(marks.candidates_in(1..8), &[1, 7]);
+        assert_eq!(marks.candidates_in(3..7), &[] as &[u32]);
+        marks.rebuild(&walls, (&reference, &radius), &[0; 10], 2, skin);
+        assert_eq!(marks.candidates_in(0..10), &[0, 1]);
     }
 }
