@@ -232,14 +232,20 @@ impl PairLoop<'_> {
                 self.staged_contacts(base, touching, &mut slots, summary)
             }
             ResultSink::Slots => {
-                self.contacts_in_lanes(base, touching, &mut slots, summary, |_, k, r, result| {
+                self.contacts_in_lanes(base, touching, &mut slots, summary, |k, r, result| {
                     result[k] = *r;
                 })
             }
             ResultSink::Particles(force, torque, first) => {
-                let (pair_i, pair_j) = (self.pair_i, self.pair_j);
-                self.contacts_in_lanes(base, touching, &mut slots, summary, |at, _, r, _| {
-                    let pair = (pair_i[at] as usize, pair_j[at] as usize);
+                // (the chunk's pair indices and the two sums of one length,
+                // said once: one bounds check per slot and per particle
+                // instead of one per array)
+                let len = slots.history.len();
+                let pair_i = &self.pair_i[base..base + len];
+                let pair_j = &self.pair_j[base..base + len];
+                assert_eq!(force.len(), torque.len());
+                self.contacts_in_lanes(base, touching, &mut slots, summary, |k, r, _| {
+                    let pair = (pair_i[k] as usize, pair_j[k] as usize);
                     add_onto_particles((force, torque, first), pair, r);
                 })
             }
@@ -308,14 +314,14 @@ impl PairLoop<'_> {
 
     /// Pass 2 in SIMD lanes ([`SphereLanes`]): the touching pairs in
     /// `touching` (slots of the chunk at `base`), a batch at a time, each
-    /// result handed to `deliver(list index, slot, result, result slots)`.
+    /// result handed to `deliver(slot, result, result slots)`.
     fn contacts_in_lanes(
         &self,
         base: usize,
         touching: &[u16],
         slots: &mut PairSlots<'_>,
         summary: &mut GatherSummary,
-        mut deliver: impl FnMut(usize, usize, &PairResult, &mut [PairResult]),
+        mut deliver: impl FnMut(usize, &PairResult, &mut [PairResult]),
     ) {
         let mut lanes = SphereLanes::default();
         // (one material: every lane holds its law from the start)
@@ -364,11 +370,15 @@ impl PairLoop<'_> {
                 }
             }
             lanes.run(self.dt, self.cell.is_some());
+            // (said once: a slot below the springs' length is one of every
+            // slot array, a lane one of the batch)
+            assert_eq!(slots.touching.len(), slots.history.len());
+            let batch = &batch[..batch.len().min(BATCH)];
             for (lane, &k) in batch.iter().enumerate() {
                 let k = k as usize;
                 slots.history[k] = lanes.spring(lane);
                 let r = lanes.result(lane);
-                deliver(base + k, k, &r, slots.result);
+                deliver(k, &r, slots.result);
                 self.noted(base, k, &r, slots.touching, summary);
             }
         }
