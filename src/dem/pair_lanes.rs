@@ -221,9 +221,11 @@ impl SphereLanes {
         // (the angular velocity and a spring are three words: the fourth
         // is neither read nor stored)
         let three = _mm256_set_epi64x(0, -1, -1, -1);
-        for q in 0..quads {
+        for (q, quad) in slots.chunks_exact(4).enumerate() {
             let lane = 4 * q;
-            let k: [usize; 4] = std::array::from_fn(|l| slots[lane + l] as usize);
+            // (said once for the eighteen column stores below)
+            assert!(lane + 4 <= BATCH);
+            let k: [usize; 4] = std::array::from_fn(|l| quad[l] as usize);
             // SAFETY: every slot and body index is in range (the contract).
             let body = |pairs: &[u32], k: usize| unsafe {
                 bodies.get_unchecked(*pairs.get_unchecked(k) as usize)
