@@ -7,6 +7,10 @@ For each N it reads, in OUT/N/:
   lammps_time.dump      LAMMPS final x y z radius of the timing run
   fexdem_probe/history.csv, lammps_probe.log   the physics probes (optional):
                         kinetic energy and floor force every few steps.
+With `run.sh --repeat R`, round k > 1 of the timing runs wrote the same names
+with `.k` before the extension (fexdem_bench.2.json, lammps_time.2.log, ...):
+the table gives each code's median rate over the rounds and the ratio of the
+medians, and lists every round's ratio (its two runs were back to back).
 
 Coordination of a LAMMPS run = 2 (number of pairs with |x_i - x_j| < r_i + r_j)
 / N from its final positions (the definition of fexdem's `coordination`,
@@ -21,7 +25,26 @@ import json
 import math
 import os
 import re
+import statistics
 import sys
+
+
+def rounds(directory, stem, ext):
+    """The files stem.ext, stem.2.ext, stem.3.ext, ... of the rounds in
+    `directory`, in round order (up to the first missing one)."""
+    paths = []
+    while True:
+        tag = "" if not paths else f".{len(paths) + 1}"
+        path = os.path.join(directory, f"{stem}{tag}.{ext}")
+        if not os.path.exists(path):
+            return paths
+        paths.append(path)
+
+
+def worst_share(paths):
+    """The lowest CPU share of the timed processes `paths` (None if none is known)."""
+    shares = [s for s in (cpu_share(p) for p in paths) if s is not None]
+    return min(shares) if shares else None
 
 
 def read_dump(path):
@@ -162,27 +185,41 @@ def probe(directory):
 
 def one_size(out, n):
     directory = os.path.join(out, str(n))
-    with open(os.path.join(directory, "fexdem_bench.json")) as f:
-        fex = json.load(f)
+    runs = []
+    for path in rounds(directory, "fexdem_bench", "json"):
+        with open(path) as f:
+            runs.append(json.load(f))
+    if not runs:
+        sys.exit(f"{directory}: no fexdem_bench.json")
+    fex = runs[0]
+    rates = [r["particle_steps_per_second_per_core"] for r in runs]
     result = {
-        "n": fex["n"], "steps": fex["steps"],
-        "fexdem_cpu_share": cpu_share(os.path.join(directory, "fexdem_time.cpu")),
-        "fexdem_wall_s": fex["wall_s"], "fexdem_rate": fex["particle_steps_per_second_per_core"],
+        "n": fex["n"], "steps": fex["steps"], "rounds": len(runs),
+        "fexdem_cpu_share": worst_share(rounds(directory, "fexdem_time", "cpu")),
+        "fexdem_wall_s": statistics.median(r["wall_s"] for r in runs),
+        "fexdem_rate": statistics.median(rates), "fexdem_rates": rates,
         "fexdem_threads": fex["threads"], "fexdem_coordination": fex["coordination"],
     }
     for code in ("lammps", "liggghts"):
-        log = os.path.join(directory, f"{code}_time.log")
-        if not os.path.exists(log):
+        logs = rounds(directory, f"{code}_time", "log")
+        if not logs:
             continue
-        loop, steps, atoms = lammps_loop(log)
-        if atoms != fex["n"] or steps != fex["steps"]:
-            sys.exit(f"{log}: {atoms} atoms x {steps} steps, fexdem ran {fex['n']} x {fex['steps']}")
+        loops = []
+        for log in logs:
+            loop, steps, atoms = lammps_loop(log)
+            if atoms != fex["n"] or steps != fex["steps"]:
+                sys.exit(f"{log}: {atoms} atoms x {steps} steps, fexdem ran {fex['n']} x {fex['steps']}")
+            loops.append(loop)
+        code_rates = [fex["n"] * fex["steps"] / loop for loop in loops]
         result.update({
-            f"{code}_wall_s": loop, f"{code}_rate": atoms * steps / loop,
+            f"{code}_wall_s": statistics.median(loops), f"{code}_rate": statistics.median(code_rates),
+            f"{code}_rates": code_rates,
             f"{code}_coordination": coordination(read_dump(os.path.join(directory, f"{code}_time.dump"))),
-            f"{code}_cpu_share": cpu_share(os.path.join(directory, f"{code}_time.cpu")),
+            f"{code}_cpu_share": worst_share(rounds(directory, f"{code}_time", "cpu")),
         })
         result[f"ratio_{code}"] = result["fexdem_rate"] / result[f"{code}_rate"]
+        # (round k's two runs were back to back)
+        result[f"ratios_{code}"] = [f / c for f, c in zip(rates, code_rates)]
     result["probe"] = probe(directory)
     return result
 
@@ -235,6 +272,8 @@ def main():
         json.dump(results, f, indent=1)
     print("Wall time (s) of the timed steps; rates in millions of particle-steps per second per core;")
     print("Z = mean coordination (particle-particle contacts) at the end of each run.")
+    if any(r["rounds"] > 1 for r in results):
+        print("Medians over the rounds of timing runs; fexdem/LAMMPS is the ratio of the medians.")
     print()
     print("| N | steps | wall fexdem | wall LAMMPS | wall LIGGGHTS | rate fexdem | rate LAMMPS | "
           "rate LIGGGHTS | fexdem/LAMMPS | fexdem/LIGGGHTS | Z fexdem | Z LAMMPS | Z LIGGGHTS |")
@@ -248,7 +287,15 @@ def main():
               f"{r['fexdem_coordination']:.3f} | {fmt(r.get('lammps_coordination'), '.3f')} | "
               f"{fmt(r.get('liggghts_coordination'), '.3f')} |")
     print()
-    print("CPU share of each timed process, (user + sys) / wall, set-up included (1.00: a core of its own):",
+    repeated = [r for r in results if r["rounds"] > 1 and r.get("ratios_lammps")]
+    if repeated:
+        print()
+        print("fexdem/LAMMPS of each round (LAMMPS, then fexdem right after):",
+              "; ".join(f"N = {r['n']}: " + ", ".join(f"{x:.2f}" for x in r["ratios_lammps"])
+                        for r in repeated))
+    print()
+    print("CPU share of each timed process, (user + sys) / wall, set-up included (1.00: a core of its own;"
+          " the lowest over the rounds):",
           ", ".join(f"N = {r['n']}: fexdem {fmt(r['fexdem_cpu_share'], '.2f')}, "
                     f"LAMMPS {fmt(r.get('lammps_cpu_share'), '.2f')}, "
                     f"LIGGGHTS {fmt(r.get('liggghts_cpu_share'), '.2f')}" for r in results))

@@ -5,10 +5,14 @@
 #
 #   benches/peers/run.sh [--sizes "1000 8000 30000"] [--steps 2000] [--with-100k]
 #                        [--out DIR] [--fexdem PATH] [--no-install] [--no-probe]
-#                        [--fresh-packings] [--tile-above M]
+#                        [--fresh-packings] [--tile-above M] [--repeat R]
 #
 #   --sizes        particle counts (default "1000 8000 30000")
 #   --steps        timed steps S of every run (default 2000)
+#   --repeat       R rounds of timing runs per size, each round LAMMPS (and
+#                  LIGGGHTS) then fexdem back to back (default 1); the table
+#                  gives the median rate of each code and every round's ratio
+#                  (a shared host changes speed by 10-30 % within minutes)
 #   --with-100k    also time fexdem alone on 100,000 spheres (LAMMPS skipped there)
 #   --out          results directory (default benches/peers/out); packings are
 #                  cached there as packing_N.csv and reused unless --fresh-packings
@@ -34,6 +38,7 @@ install=1
 probe=1
 fresh=0
 tile_above=8000
+repeat=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --sizes) sizes="$2"; shift 2 ;;
@@ -45,11 +50,15 @@ while [ $# -gt 0 ]; do
     --no-probe) probe=0; shift ;;
     --fresh-packings) fresh=1; shift ;;
     --tile-above) tile_above="$2"; shift 2 ;;
-    -h|--help) sed -n '2,23p' "$0"; exit 0 ;;
+    --repeat) repeat="$2"; shift 2 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) echo "run.sh: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
 probe_every=$(( steps / 10 > 0 ? steps / 10 : 1 ))
+case "$repeat" in
+  ''|*[!0-9]*|0) echo "run.sh: --repeat takes a whole number of rounds >= 1, got '$repeat'" >&2; exit 2 ;;
+esac
 
 # 1. Peer codes from Debian.
 if [ "$install" = 1 ]; then
@@ -82,6 +91,7 @@ out="$(cd "$out" && pwd)"
   echo "liggghts: $(dpkg-query -W -f '${Version}' liggghts 2>/dev/null || echo not installed)"
   echo "fexdem: $fexdem ($(cd "$root" && git rev-parse --short HEAD 2>/dev/null || echo unknown))"
   echo "steps: $steps"
+  echo "rounds: $repeat"
 } | tee "$out/machine.txt"
 
 # 3. Per size: packing, LAMMPS timing run, fexdem timing run, probes.
@@ -114,22 +124,27 @@ run_size() {
       python3 "$here/tile.py" "$out/packing_$source.csv" "$n" "$packing" | tee "$dir/tiled_from.txt"
     fi
   fi
-  if [ "$lammps" = 1 ]; then
-    python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
-    echo "== N = $n: LAMMPS, $steps steps, 1 core"
-    (cd "$dir" && cpu_time lammps_time.cpu lmp -in "$here/bench.lmp" -log lammps_time.log -screen none \
-        -var data packing.data -var walls walls.lmp -var steps "$steps" \
-        -var thermo "$steps" -var dump lammps_time.dump -var probe 0)
-    if command -v liggghts >/dev/null; then
-      echo "== N = $n: LIGGGHTS, $steps steps, 1 core"
-      (cd "$dir" && cpu_time liggghts_time.cpu liggghts -in "$here/bench.liggghts" -log liggghts_time.log -screen none \
+  [ "$lammps" = 1 ] && python3 "$here/to_lammps.py" "$packing" "$dir/packing.data" "$dir/walls.lmp"
+  local round tag
+  for round in $(seq 1 "$repeat"); do
+    # (round 1 writes the plain names, round k > 1 the names with .k)
+    tag=""; [ "$round" = 1 ] || tag=".$round"
+    if [ "$lammps" = 1 ]; then
+      echo "== N = $n: LAMMPS, $steps steps, 1 core (round $round of $repeat)"
+      (cd "$dir" && cpu_time "lammps_time$tag.cpu" lmp -in "$here/bench.lmp" -log "lammps_time$tag.log" -screen none \
           -var data packing.data -var walls walls.lmp -var steps "$steps" \
-          -var thermo "$steps" -var dump liggghts_time.dump)
+          -var thermo "$steps" -var dump "lammps_time$tag.dump" -var probe 0)
+      if command -v liggghts >/dev/null; then
+        echo "== N = $n: LIGGGHTS, $steps steps, 1 core (round $round of $repeat)"
+        (cd "$dir" && cpu_time "liggghts_time$tag.cpu" liggghts -in "$here/bench.liggghts" -log "liggghts_time$tag.log" -screen none \
+            -var data packing.data -var walls walls.lmp -var steps "$steps" \
+            -var thermo "$steps" -var dump "liggghts_time$tag.dump")
+      fi
     fi
-  fi
-  echo "== N = $n: fexdem, $steps steps, 1 thread"
-  cpu_time "$dir/fexdem_time.cpu" "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench.json"
-  cat "$dir/fexdem_bench.json"
+    echo "== N = $n: fexdem, $steps steps, 1 thread (round $round of $repeat)"
+    cpu_time "$dir/fexdem_time$tag.cpu" "$fexdem" bench --input "$packing" --steps "$steps" --threads 1 --json > "$dir/fexdem_bench$tag.json"
+    cat "$dir/fexdem_bench$tag.json"
+  done
   if [ "$probe" = 1 ] && [ "$lammps" = 1 ]; then
     echo "== N = $n: physics probes (history every $probe_every steps)"
     (cd "$dir" && lmp -in "$here/bench.lmp" -log lammps_probe.log -screen none \
