@@ -651,9 +651,10 @@ impl DemSystem {
                         }
                     }
                     None => {
+                        // (in a periodic cell: every particle, every wall)
                         for (offset, touching) in touching.iter_mut().enumerate() {
-                            let near = (every_wall, touching);
-                            wall_loop.particle(first + offset, first, near, &mut slots, &mut lanes);
+                            let (i, masks) = (first + offset, (every_wall, touching));
+                            wall_loop.particle(i, first, masks, &mut slots, &mut lanes);
                         }
                     }
                 }
