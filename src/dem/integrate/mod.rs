@@ -291,6 +291,9 @@ pub struct RigidInertia {
     pub j: Matrix3<f64>,
     /// `J_n⁻¹ = R diag(1/I) Rᵀ` (1/(kg m²)).
     pub j_inv: Matrix3<f64>,
+    /// `‖J_n⁻¹‖ = 1 / I_min`, the largest inverse principal moment
+    /// (1/(kg m²)).
+    pub j_inv_norm: f64,
 }
 
 impl RigidInertia {
@@ -298,11 +301,25 @@ impl RigidInertia {
     pub fn new(q: &UnitQuaternion<f64>, principal: &Vector3<f64>) -> Self {
         let r = q.to_rotation_matrix().into_inner();
         let j = rotated_diagonal(&r, principal);
-        let j_inv = rotated_diagonal(&r, &principal.map(|x| 1.0 / x));
-        RigidInertia { j, j_inv }
+        let inverse = principal.map(|x| 1.0 / x);
+        let j_inv = rotated_diagonal(&r, &inverse);
+        RigidInertia {
+            j,
+            j_inv,
+            j_inv_norm: inverse.max(),
+        }
     }
 
     /// Steps 1–3 of the module doc: `ω_{n+1/2}` from `ω_{n−1/2}` and `T_n`.
+    ///
+    /// The fixed point `ω = F(ω) = J⁻¹ Rot(−Δt/2 ω) L` is a contraction
+    /// with the constant `q = ‖J⁻¹‖ |L| Δt/2` (the map θ ↦ Rot(θ) L is
+    /// Lipschitz with |L|), so an iterate that moved by `|ω_{k+1} − ω_k|`
+    /// is within `q/(1 − q) |ω_{k+1} − ω_k|` of the fixed point; the
+    /// iteration stops once that bound is below the tolerance relative to
+    /// |ω| (one iteration in DEM, where q ≈ |ω|Δt/2 · I_max/I_min ≲ 1e-5;
+    /// the iterate-to-iterate change alone, the test for q ≥ 1/2, takes
+    /// one more).
     pub fn kick(
         &self,
         w_old: &Vector3<f64>,
@@ -313,12 +330,20 @@ impl RigidInertia {
     ) -> Vector3<f64> {
         let l_old = rotate(&(w_old * (-0.5 * dt)), &(self.j * w_old));
         let l_new = l_old * decay + torque * gain;
+        let q = self.j_inv_norm * l_new.norm() * (0.5 * dt);
+        // (q/(1 − q) squared, or 1 when q is not small: the plain test)
+        let bound = if q < 0.5 {
+            (q / (1.0 - q)).powi(2)
+        } else {
+            1.0
+        };
         let mut w = self.j_inv * l_new;
         for _ in 0..FIXED_POINT_ITERATIONS {
             let next = self.j_inv * rotate(&(w * (-0.5 * dt)), &l_new);
             let change = (next - w).norm_squared();
             w = next;
-            if change <= (FIXED_POINT_TOLERANCE * FIXED_POINT_TOLERANCE) * w.norm_squared() {
+            if change * bound <= (FIXED_POINT_TOLERANCE * FIXED_POINT_TOLERANCE) * w.norm_squared()
+            {
                 break;
             }
         }
@@ -580,6 +605,46 @@ mod rotation_tests {
     /// The series quaternion equals the exact exponential map to round-off
     /// over the range it is used for (|θ| < 1e-2), and beyond it the exact
     /// map is used.
+    /// The kick's fixed point stops within its tolerance of the fixed
+    /// point itself (here: the iteration run on until it no longer moves),
+    /// for rotations from the DEM range (|ω|Δt ~ 1e-9) to well beyond it
+    /// (0.05, where one iteration is not enough), with an inertia of ratio
+    /// 9 between its axes in a turned frame.
+    #[test]
+    fn the_kick_stops_within_its_tolerance_of_the_fixed_point() {
+        let q = UnitQuaternion::from_scaled_axis(Vector3::new(0.4, -1.1, 0.7));
+        let principal = Vector3::new(1.0, 3.0, 9.0) * 1e-9;
+        let j = RigidInertia::new(&q, &principal);
+        let (dt, decay, gain) = (1e-6, 1.0, 1e-6);
+        let mut checked = 0;
+        for &turn in &[1e-9, 1e-7, 1e-5, 1e-3, 0.05] {
+            for k in 0..20 {
+                let axis = Vector3::new(
+                    (k as f64).sin(),
+                    (2.0 * k as f64).cos(),
+                    0.3 + 0.1 * k as f64,
+                );
+                let w_old = axis.normalize() * (turn / dt);
+                let torque = Vector3::new(1.0, -2.0, 0.5) * (1e-12 * k as f64);
+                let w = j.kick(&w_old, &torque, decay, gain, dt);
+                // the fixed point, iterated until it stands still
+                let l_old = rotate(&(w_old * (-0.5 * dt)), &(j.j * w_old));
+                let l_new = l_old * decay + torque * gain;
+                let mut fixed = w;
+                for _ in 0..200 {
+                    fixed = j.j_inv * rotate(&(fixed * (-0.5 * dt)), &l_new);
+                }
+                let error = (w - fixed).norm() / fixed.norm();
+                assert!(
+                    error <= 1.5e-14,
+                    "|ω|Δt = {turn}, case {k}: relative error {error:e}"
+                );
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 100);
+    }
+
     #[test]
     fn series_rotation_matches_the_exponential_map() {
         for &angle in &[1e-12, 1e-8, 1e-5, 1e-4, 3e-3, 9.9e-3, 1e-2, 0.3, 2.0] {
