@@ -28,8 +28,9 @@
 //! 3. `ω_{n+1/2}` solves `J(q_{n+1/2}) ω = L_{n+1/2}` with the mid-drift
 //!    orientation `q_{n+1/2} = exp(Δt/2 ω) q_n`, i.e. `J_n ω = Rot(−Δt/2 ω) L_{n+1/2}`,
 //!    by the fixed-point iteration `ω ← J_n⁻¹ Rot(−Δt/2 ω) L_{n+1/2}`
-//!    (contraction factor ≈ |ω|Δt/2 · I_max/I_min, a few iterations to
-//!    round-off in DEM, where |ω|Δt ≲ 1e-4).
+//!    (contraction factor q ≈ |ω|Δt/2 · I_max/I_min, stopped when its
+//!    a-posteriori error bound q/(1 − q) |ω_{k+1} − ω_k| is below 1e-14 |ω|:
+//!    one or two iterations in DEM, where |ω|Δt ≲ 1e-4).
 //! 4. The drift `q_{n+1} = exp(Δt ω_{n+1/2}) q_n`, renormalised.
 //!
 //! This is the implicit-midpoint leapfrog for rigid bodies (the leapfrog of
