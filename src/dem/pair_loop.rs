@@ -568,8 +568,14 @@ impl PairLoop<'_> {
     ) {
         let (a, b) = (&self.bodies[i], &self.bodies[j]);
         let motion = pair_kinematics(a, b, g, branch, self.cell);
-        // (the slot's old overlap is the law's previous one)
-        let mut r = slots.result[k];
+        // The slot's old overlap is the law's previous one, which only the
+        // energy audit's friction work reads: a step that adds its contacts
+        // straight onto the particles has no audit (`scatter_chunk`) and
+        // leaves the 160-byte slot unread, as the sphere lanes do.
+        let mut r = match sink {
+            ResultSink::Slots => slots.result[k],
+            ResultSink::Particles(..) => PairResult::default(),
+        };
         let law = &self.laws[self.law_index(a, b)];
         let f = pair_result(g, &motion, law, &mut slots.history[k], &mut r, self.dt);
         match sink {
