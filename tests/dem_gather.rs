@@ -661,6 +661,68 @@ fn the_energy_audit_keeps_the_accelerations_current() {
     });
 }
 
+/// The packed box with every third particle a tri-axial ellipsoid (axes
+/// 1 : 0.85 : 0.7 of its sphere's radius), without the energy audit.
+fn ellipsoid_box() -> DemSystem {
+    let mut s = packed_box();
+    let material = friction_material();
+    let mut particles = fexdem::dem::particles::Particles::default();
+    let (seeds, _) = lattice();
+    for (k, seed) in seeds.iter().enumerate() {
+        if k % 3 == 1 {
+            let axes = Vector3::new(seed.radius, 0.85 * seed.radius, 0.7 * seed.radius);
+            particles
+                .push_ellipsoid(seed, axes, material.density)
+                .unwrap();
+        } else {
+            particles.push_sphere(seed, material.density);
+        }
+    }
+    let walls = std::mem::take(&mut s.walls);
+    let mut s = DemSystem::new(particles, vec![material], walls, 2e-8);
+    s.gravity = Vector3::new(0.0, 0.0, -9.81);
+    s.energy.disabled = true;
+    s
+}
+
+/// The law of the mixed (ellipsoid) pair loop in lanes, without the
+/// energy audit, against the scalar law with it: the same trajectory bit
+/// for bit over 600 steps of the ellipsoid box, with many contacts of an
+/// ellipsoid made, kept and ended, on one thread and on two.
+#[test]
+fn ellipsoid_pairs_give_the_lanes_the_scalar_bits() {
+    let run = |audit: bool, threads: usize| {
+        on_threads(threads, || {
+            let mut s = ellipsoid_box();
+            s.energy.disabled = !audit;
+            let mut with_ellipsoid = 0usize;
+            for _ in 0..600 {
+                s.step().unwrap();
+                let p = &s.particles;
+                let ellipsoid =
+                    |m: usize| p.shape[m] != fexdem::dem::particles::ParticleShape::Sphere;
+                with_ellipsoid += (0..s.neighbours.len())
+                    .filter(|&k| s.contacts.result[k].overlap > 0.0)
+                    .filter(|&k| {
+                        ellipsoid(s.neighbours.pair_i[k] as usize)
+                            || ellipsoid(s.neighbours.pair_j[k] as usize)
+                    })
+                    .count();
+            }
+            (state_bits(&s), with_ellipsoid)
+        })
+    };
+    let (lanes, with_ellipsoid) = run(false, 1);
+    let (scalar, _) = run(true, 1);
+    let (lanes_two, _) = run(false, 2);
+    assert!(
+        with_ellipsoid > 1000,
+        "{with_ellipsoid} contact-steps with an ellipsoid"
+    );
+    assert!(lanes == scalar, "the lanes and the scalar law differ");
+    assert!(lanes == lanes_two, "one and two threads differ");
+}
+
 /// With ellipsoids a step without pair results runs the general one-pass
 /// pair loop and adds each contact onto its particles (one thread; on two
 /// the ordinary parallel loops run): the same trajectory bits as `step`.
@@ -669,27 +731,7 @@ fn the_energy_audit_keeps_the_accelerations_current() {
 /// made, kept and ended against the walls and the moving lid.
 #[test]
 fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
-    let make = || {
-        let mut s = packed_box();
-        let material = friction_material();
-        let mut particles = fexdem::dem::particles::Particles::default();
-        let (seeds, _) = lattice();
-        for (k, seed) in seeds.iter().enumerate() {
-            if k % 3 == 1 {
-                let axes = Vector3::new(seed.radius, 0.85 * seed.radius, 0.7 * seed.radius);
-                particles
-                    .push_ellipsoid(seed, axes, material.density)
-                    .unwrap();
-            } else {
-                particles.push_sphere(seed, material.density);
-            }
-        }
-        let walls = std::mem::take(&mut s.walls);
-        let mut s = DemSystem::new(particles, vec![material], walls, 2e-8);
-        s.gravity = Vector3::new(0.0, 0.0, -9.81);
-        s.energy.disabled = true;
-        s
-    };
+    let make = ellipsoid_box;
     let run =
         |stepping, threads: usize| on_threads(threads, || steps_then_bits(make(), 800, stepping));
     let (full, _, touching) = run(Stepping::Full, 1);

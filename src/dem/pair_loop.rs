@@ -26,6 +26,7 @@
 use super::boundary::periodic::PeriodicCell;
 use super::contact::body::{effective_mass, ContactBody};
 use super::contact::hertz_mindlin::{hertz_mindlin, ContactForce, ContactKinematics};
+use super::contact::law_lanes::{LaneForce, LawLanes, LAW_LANES};
 use super::contact::sphere::{sphere_sphere, SphereContact};
 use super::contact::{ContactEnergy, PairResult};
 use super::ellipsoid::contact::WarmContact;
@@ -446,6 +447,10 @@ impl PairLoop<'_> {
         let len = slots.history.len();
         let mut lanes = EllipsoidLanes::default();
         let mut lane_of = [NO_LANE; WINDOW];
+        // Without the audit the contact law runs in lanes too, a batch at a
+        // time, each contact delivered in list order when its batch is done
+        // (`QueuedPair`).
+        let mut laws = (LawLanes::default(), [QueuedPair::default(); LAW_LANES]);
         let mut start = 0;
         while start < len {
             lanes.clear();
@@ -498,6 +503,18 @@ impl PairLoop<'_> {
                     }
                 };
                 match geometry {
+                    Some(g) if !self.record_energy => {
+                        let (lanes, queued) = &mut laws;
+                        let motion = pair_kinematics(a, b, &g, branch, self.cell);
+                        let pair = QueuedPair::new(k, (i, j), g, &motion);
+                        let kinematics = pair.kinematics(&motion);
+                        let law = &self.laws[self.law_index(a, b)];
+                        queued[lanes.load(&kinematics, law, &slots.history[k])] = pair;
+                        if lanes.is_full() {
+                            let sinks = (&mut slots, &mut sink);
+                            self.laws_in_lanes(base, &mut laws, sinks, summary);
+                        }
+                    }
                     Some(g) => {
                         let sinks = (&mut slots, &mut sink);
                         self.contact(base, k, (i, j), &g, branch, sinks, summary);
@@ -510,7 +527,38 @@ impl PairLoop<'_> {
             }
             start = stop;
         }
+        self.laws_in_lanes(base, &mut laws, (&mut slots, &mut sink), summary);
         None
+    }
+
+    /// The law on the contacts queued in `lanes` (chunk at `base`), then
+    /// each contact's spring, result and note in queue order (list order),
+    /// as [`contact`](Self::contact) gives them (a lane is the scalar law
+    /// bit for bit, `contact::law_lanes`).
+    fn laws_in_lanes(
+        &self,
+        base: usize,
+        (lanes, queued): &mut (LawLanes, [QueuedPair; LAW_LANES]),
+        (slots, sink): (&mut PairSlots<'_>, &mut ResultSink<'_>),
+        summary: &mut GatherSummary,
+    ) {
+        if lanes.is_empty() {
+            return;
+        }
+        lanes.run(self.dt);
+        for (lane, pair) in queued.iter().enumerate().take(lanes.len()) {
+            let f = lanes.result(lane);
+            slots.history[pair.k] = f.spring;
+            let r = pair.result(&f);
+            match sink {
+                ResultSink::Slots => slots.result[pair.k] = r,
+                ResultSink::Particles(force, torque, first) => {
+                    add_onto_particles((force, torque, *first), (pair.i, pair.j), &r)
+                }
+            }
+            self.noted(base, pair.k, &r, slots.touching, summary);
+        }
+        lanes.clear();
     }
 
     /// Particles i and j of list pair `k`.
@@ -691,6 +739,65 @@ struct PairMotion {
     relative_velocity: Vector3<f64>,
     /// Effective mass m* (kg).
     mass_effective: f64,
+}
+
+/// A touching pair of the mixed loop waiting in the law's lanes: its slot
+/// `k` in the chunk, its particles and geometry, its m* (what its result
+/// records besides the law's answer).
+#[derive(Clone, Copy, Debug, Default)]
+struct QueuedPair {
+    k: usize,
+    i: usize,
+    j: usize,
+    geometry: PairGeometry,
+    mass_effective: f64,
+}
+
+impl QueuedPair {
+    #[inline(always)]
+    fn new(k: usize, (i, j): (usize, usize), geometry: PairGeometry, motion: &PairMotion) -> Self {
+        QueuedPair {
+            k,
+            i,
+            j,
+            geometry,
+            mass_effective: motion.mass_effective,
+        }
+    }
+
+    /// The law's kinematics of the pair moving as `motion`. The previous
+    /// overlap, which only the audit's friction work reads, is not needed:
+    /// the audit takes the scalar law.
+    #[inline(always)]
+    fn kinematics(&self, motion: &PairMotion) -> ContactKinematics {
+        let g = &self.geometry;
+        ContactKinematics {
+            overlap: g.overlap,
+            normal: g.normal,
+            relative_velocity: motion.relative_velocity,
+            radius_effective: g.radius_effective,
+            mass_effective: motion.mass_effective,
+            previous_overlap: 0.0,
+        }
+    }
+
+    /// Its result for the law's answer `f` (that of `pair_result`).
+    #[inline(always)]
+    fn result(&self, f: &LaneForce) -> PairResult {
+        let g = &self.geometry;
+        PairResult {
+            force: f.force,
+            torque_i: g.arm_i.cross(&f.force),
+            torque_j: g.arm_j.cross(&(-f.force)),
+            overlap: g.overlap,
+            normal_force: f.normal_force,
+            tangential_force: f.tangential_force,
+            normal_stiffness: f.normal_stiffness,
+            mass_effective: self.mass_effective,
+            point: g.point,
+            normal: g.normal,
+        }
+    }
 }
 
 /// The motion of the touching pair `a`, `b` at the contact point of `g`.
