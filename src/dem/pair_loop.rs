@@ -770,33 +770,13 @@ impl QueuedPair {
     /// the audit takes the scalar law.
     #[inline(always)]
     fn kinematics(&self, motion: &PairMotion) -> ContactKinematics {
-        let g = &self.geometry;
-        ContactKinematics {
-            overlap: g.overlap,
-            normal: g.normal,
-            relative_velocity: motion.relative_velocity,
-            radius_effective: g.radius_effective,
-            mass_effective: motion.mass_effective,
-            previous_overlap: 0.0,
-        }
+        law_kinematics(&self.geometry, motion, 0.0)
     }
 
     /// Its result for the law's answer `f` (that of `pair_result`).
     #[inline(always)]
     fn result(&self, f: &LaneForce) -> PairResult {
-        let g = &self.geometry;
-        PairResult {
-            force: f.force,
-            torque_i: g.arm_i.cross(&f.force),
-            torque_j: g.arm_j.cross(&(-f.force)),
-            overlap: g.overlap,
-            normal_force: f.normal_force,
-            tangential_force: f.tangential_force,
-            normal_stiffness: f.normal_stiffness,
-            mass_effective: self.mass_effective,
-            point: g.point,
-            normal: g.normal,
-        }
+        pair_record(&self.geometry, f, self.mass_effective)
     }
 }
 
@@ -833,16 +813,37 @@ fn pair_result(
     result: &mut PairResult,
     dt: f64,
 ) -> ContactForce {
-    let kinematics = ContactKinematics {
+    let kinematics = law_kinematics(g, motion, result.overlap);
+    let f = hertz_mindlin(&kinematics, law, spring, dt);
+    *result = pair_record(g, &LaneForce::of(&f, *spring), motion.mass_effective);
+    f
+}
+
+/// The contact law's kinematics of a pair of geometry `g` moving as
+/// `motion`, with the previous overlap `previous_overlap` (m; read only by
+/// the energy audit's friction work).
+#[inline(always)]
+fn law_kinematics(
+    g: &PairGeometry,
+    motion: &PairMotion,
+    previous_overlap: f64,
+) -> ContactKinematics {
+    ContactKinematics {
         overlap: g.overlap,
         normal: g.normal,
         relative_velocity: motion.relative_velocity,
         radius_effective: g.radius_effective,
         mass_effective: motion.mass_effective,
-        previous_overlap: result.overlap,
-    };
-    let f = hertz_mindlin(&kinematics, law, spring, dt);
-    *result = PairResult {
+        previous_overlap,
+    }
+}
+
+/// The result record of a pair of geometry `g` and effective mass
+/// `mass_effective` (kg) for the law's answer `f`: the force on i, the
+/// torques about both centroids.
+#[inline(always)]
+fn pair_record(g: &PairGeometry, f: &LaneForce, mass_effective: f64) -> PairResult {
+    PairResult {
         force: f.force,
         torque_i: g.arm_i.cross(&f.force),
         torque_j: g.arm_j.cross(&(-f.force)),
@@ -850,11 +851,10 @@ fn pair_result(
         normal_force: f.normal_force,
         tangential_force: f.tangential_force,
         normal_stiffness: f.normal_stiffness,
-        mass_effective: motion.mass_effective,
+        mass_effective,
         point: g.point,
         normal: g.normal,
-    };
-    f
+    }
 }
 
 /// Add the result `r` of pair (i, j) onto the forces and torques of its
