@@ -64,6 +64,26 @@ enum ResultSink<'f> {
     Particles(&'f mut [Vector3<f64>], &'f mut [Vector3<f64>], usize),
 }
 
+impl ResultSink<'_> {
+    /// Put the result `r` of pair (i, j), slot `k` of the chunk, where the
+    /// sink says: into `results[k]`, or onto the two particles' sums.
+    #[inline(always)]
+    fn deliver(
+        &mut self,
+        results: &mut [PairResult],
+        k: usize,
+        pair: (usize, usize),
+        r: &PairResult,
+    ) {
+        match self {
+            ResultSink::Slots => results[k] = *r,
+            ResultSink::Particles(force, torque, first) => {
+                add_onto_particles((force, torque, *first), pair, r)
+            }
+        }
+    }
+}
+
 /// A touching pair whose second body lies in a later block of particles
 /// than its first (`DemSystem::forces_scattered`): its particles and what
 /// it adds to them.
@@ -550,12 +570,7 @@ impl PairLoop<'_> {
             let f = lanes.result(lane);
             slots.history[pair.k] = f.spring;
             let r = pair.result(&f);
-            match sink {
-                ResultSink::Slots => slots.result[pair.k] = r,
-                ResultSink::Particles(force, torque, first) => {
-                    add_onto_particles((force, torque, *first), (pair.i, pair.j), &r)
-                }
-            }
+            sink.deliver(slots.result, pair.k, (pair.i, pair.j), &r);
             self.noted(base, pair.k, &r, slots.touching, summary);
         }
         lanes.clear();
@@ -626,12 +641,7 @@ impl PairLoop<'_> {
         };
         let law = &self.laws[self.law_index(a, b)];
         let f = pair_result(g, &motion, law, &mut slots.history[k], &mut r, self.dt);
-        match sink {
-            ResultSink::Slots => slots.result[k] = r,
-            ResultSink::Particles(force, torque, first) => {
-                add_onto_particles((force, torque, *first), (i, j), &r)
-            }
-        }
+        sink.deliver(slots.result, k, (i, j), &r);
         self.noted(base, k, &r, slots.touching, summary);
         if self.record_energy {
             slots.energy[k] = f.energy();
