@@ -41,6 +41,22 @@ use nalgebra::Vector3;
 /// Contacts per batch: the lanes of a batch (≈ 13 kB) stay in L1.
 pub const BATCH: usize = 32;
 
+/// The fixed flags ([`fixed_flag`]: 1.0 fixed, 0.0 free) of four records
+/// from their word 11 ([`flags_word`](crate::dem::contact::body::flags_word):
+/// the fixed flag is byte 5, 0 or 1).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn fixed_column(flags: std::arch::x86_64::__m256d) -> std::arch::x86_64::__m256d {
+    use std::arch::x86_64::*;
+    let fixed_byte = _mm256_and_si256(_mm256_castpd_si256(flags), _mm256_set1_epi64x(0xff << 40));
+    let free = _mm256_cmpeq_epi64(fixed_byte, _mm256_setzero_si256());
+    _mm256_andnot_pd(_mm256_castsi256_pd(free), _mm256_set1_pd(1.0))
+}
+
 /// The precondition of [`SphereLanes::load_open_avx2`] on a chunk: its
 /// pair index arrays and springs of one length, every slot below it, every
 /// body index below `bodies` (a scan of the chunk's indices, eight to an
@@ -187,9 +203,11 @@ impl SphereLanes {
     /// are `pair_i`, `pair_j` and tangential springs `history` (all
     /// indexed by slot). Four lanes at a time, each body record is read
     /// with three loads of four words — position and radius, velocity and
-    /// mass, angular velocity — and four records are turned into four
-    /// columns with unpack and lane-swap shuffles (a 4 × 4 transpose), so a
-    /// lane costs a quarter of the scalar copy's loads and stores. The same
+    /// mass, angular velocity and flags — and four records are turned into
+    /// four columns with unpack and lane-swap shuffles (a 4 × 4 transpose),
+    /// so a lane costs a quarter of the scalar copy's loads and stores; the
+    /// fixed flags come out of the flags column with three instructions
+    /// per four lanes ([`fixed_column`]). The same
     /// values land in the same columns as with `load` (`x_j − x_i` by the
     /// same subtraction), so the lanes compute the same bits
     /// (`tests::the_avx2_load_fills_the_columns_of_the_scalar_load`).
@@ -238,24 +256,21 @@ impl SphereLanes {
             // SAFETY: each pointer comes from a reference to a 96-byte,
             // 32-byte aligned record (layout asserted in `contact::body`):
             // words 0–3 are position and radius, 4–7 velocity and mass,
-            // 8–10 the angular velocity; a spring is three words.
+            // 8–10 the angular velocity, 11 the material and flags with no
+            // padding (`flags_word`); a spring is three words.
             let words = |body: &ContactBody| body as *const ContactBody as *const f64;
             let rows = |bodies: &[&ContactBody; 4], word: usize| -> [__m256d; 4] {
                 std::array::from_fn(|l| {
                     let at = words(bodies[l]).add(word);
-                    if word < 8 {
-                        _mm256_load_pd(at)
-                    } else {
-                        _mm256_maskload_pd(at, three)
-                    }
+                    _mm256_load_pd(at)
                 })
             };
             let [x_i, y_i, z_i, radius_i] = transpose(rows(&a, 0));
             let [x_j, y_j, z_j, radius_j] = transpose(rows(&b, 0));
             let [vx_i, vy_i, vz_i, mass_i] = transpose(rows(&a, 4));
             let [vx_j, vy_j, vz_j, mass_j] = transpose(rows(&b, 4));
-            let [wx_i, wy_i, wz_i, _] = transpose(rows(&a, 8));
-            let [wx_j, wy_j, wz_j, _] = transpose(rows(&b, 8));
+            let [wx_i, wy_i, wz_i, flags_i] = transpose(rows(&a, 8));
+            let [wx_j, wy_j, wz_j, flags_j] = transpose(rows(&b, 8));
             let [sx, sy, sz, _] = transpose(std::array::from_fn(|l| {
                 _mm256_maskload_pd(spring[l].as_ptr(), three)
             }));
@@ -284,12 +299,8 @@ impl SphereLanes {
             store(&mut self.mass_i, mass_i);
             store(&mut self.mass_j, mass_j);
             store3(&mut self.spring, [sx, sy, sz]);
-            // (`fixed_flag` written out: called from this AVX2 function it
-            // cost 8 instructions per particle-step more, cachegrind)
-            for l in 0..4 {
-                self.fixed_i[lane + l] = f64::from(u8::from(a[l].fixed));
-                self.fixed_j[lane + l] = f64::from(u8::from(b[l].fixed));
-            }
+            store(&mut self.fixed_i, fixed_column(flags_i));
+            store(&mut self.fixed_j, fixed_column(flags_j));
         }
         for (lane, &k) in slots.iter().enumerate().skip(4 * quads) {
             let k = k as usize;
@@ -465,6 +476,7 @@ mod tests {
             material: 0,
             sphere: true,
             fixed,
+            zero: [0; 2],
         }
     }
 

@@ -35,11 +35,15 @@ pub struct ContactBody {
     pub sphere: bool,
     /// The particle is fixed (infinitely heavy for m*).
     pub fixed: bool,
+    /// Always zero: the last two bytes of word 11, which the transposed
+    /// load of `pair_lanes` reads whole (material and flags, no padding).
+    pub zero: [u8; 2],
 }
 
 // The SIMD readers of the records (`pair_sieve`, `pair_lanes`) load a
 // record as words of `f64`, four at a time from 32-byte boundaries: words
-// 0–3 position and radius, 4–7 velocity and mass, 8–10 angular velocity.
+// 0–3 position and radius, 4–7 velocity and mass, 8–10 angular velocity,
+// 11 material and flags ([`flags_word`]).
 const _: () = assert!(std::mem::size_of::<ContactBody>() == RECORD_WORDS * 8);
 const _: () = assert!(std::mem::align_of::<ContactBody>() == 32);
 const _: () = assert!(std::mem::offset_of!(ContactBody, position) == 0);
@@ -51,13 +55,14 @@ const _: () = assert!(std::mem::offset_of!(ContactBody, angular_velocity) == 64)
 const _: () = assert!(std::mem::offset_of!(ContactBody, material) == 88);
 const _: () = assert!(std::mem::offset_of!(ContactBody, sphere) == 92);
 const _: () = assert!(std::mem::offset_of!(ContactBody, fixed) == 93);
+const _: () = assert!(std::mem::offset_of!(ContactBody, zero) == 94);
 
 /// `f64` words per [`ContactBody`] (96 bytes).
 pub const RECORD_WORDS: usize = 12;
 
 /// Word 11 of a record as a 64-bit pattern (little-endian, x86-64): the
 /// material index in bytes 0–3, the sphere and fixed flags in bytes 4 and
-/// 5, the two padding bytes zero.
+/// 5, the two bytes of `zero` zero.
 #[inline(always)]
 pub fn flags_word(material: u32, sphere: bool, fixed: bool) -> u64 {
     u64::from(material) | u64::from(sphere) << 32 | u64::from(fixed) << 40
@@ -148,6 +153,7 @@ impl<'p> BodyConstants<'p> {
             material: self.material[i] as u32,
             sphere: self.shape[i] == ParticleShape::Sphere,
             fixed: self.fixed[i],
+            zero: [0; 2],
         }
     }
 }
