@@ -16,14 +16,24 @@
 //! from a table indexed by the four lanes' outcomes. The squared distance
 //! is `(dx² + dy²) + dz²`, nalgebra's `norm_squared` for a `Vector3`, and
 //! the comparison is IEEE `<`, so every pair gets the scalar pass's
-//! outcome, and the lists are the same (`tests`). (x86-64 only; elsewhere
-//! pass 1 is the scalar loop.)
+//! outcome, and the lists are the same (`tests`). The second body's record
+//! is prefetched `PREFETCH_AHEAD` pairs before it is read. (x86-64 only;
+//! elsewhere pass 1 is the scalar loop.)
 
 use super::contact::body::{ContactBody, RECORD_WORDS};
 use super::lanes::transpose;
 use super::pair_loop::PAIR_CHUNK;
 /// Pairs per group of the sieve.
 pub const GROUP: usize = 4;
+
+/// How many pairs ahead the sieve asks for the second body's record
+/// (a software prefetch: the first bodies come in order, which the
+/// hardware prefetcher follows, the second ones scattered over the
+/// neighbourhood, which it cannot guess). Measured in one process,
+/// prefetch on against off in alternating blocks of 20 steps: 2–5 %
+/// shorter steps at 8,000, 30,000 and 100,000 spheres for 12, 24 and 48
+/// pairs ahead alike (BENCHMARKS.md).
+const PREFETCH_AHEAD: usize = 32;
 
 /// The slot lists pass 1 fills: the touching pairs and the ended contacts.
 pub type SlotLists<'a> = (&'a mut [u16; PAIR_CHUNK], &'a mut [u16; PAIR_CHUNK]);
@@ -91,6 +101,15 @@ pub unsafe fn sieve_avx2(
         // and radius, the layout asserted in `contact::body`) of a 32-byte
         // aligned record.
         let j = _mm_loadu_si128(pair_j.as_ptr().add(k) as *const __m128i);
+        // (the second bodies of the group `PREFETCH_AHEAD` pairs on, into
+        // L1: an index below bodies.len() as above, so each address is in
+        // the records)
+        if k + PREFETCH_AHEAD + GROUP <= len {
+            for l in 0..GROUP {
+                let index = *pair_j.get_unchecked(k + PREFETCH_AHEAD + l) as usize;
+                _mm_prefetch::<_MM_HINT_T0>(records.add(index * RECORD_WORDS) as *const i8);
+            }
+        }
         // Per pair the row [x_j − x_i, y_j − y_i, z_j − z_i, r_i + r_j]
         // (the same operations as the scalar pass: IEEE addition is
         // commutative), four rows turned into four columns.
