@@ -120,12 +120,16 @@ impl<const N: usize> Default for ForceColumns<N> {
 }
 
 impl<const N: usize> ForceColumns<N> {
-    /// Store the law's answer `f` as that of lane `lane`.
+    /// Store the law's answer `f` as that of lane `lane`; the tangential
+    /// force magnitude only when `TANGENTIAL` (its square root is then
+    /// not computed, `pair_lanes::Answer::Forces`).
     #[inline(always)]
-    pub fn put(&mut self, lane: usize, f: &ContactForce) {
+    pub fn put<const TANGENTIAL: bool>(&mut self, lane: usize, f: &ContactForce) {
         put(&mut self.force, lane, f.force);
         self.normal_force[lane] = f.normal_force;
-        self.tangential_force[lane] = f.tangential_force;
+        if TANGENTIAL {
+            self.tangential_force[lane] = f.tangential_force;
+        }
         self.normal_stiffness[lane] = f.normal_stiffness;
     }
 }
@@ -133,9 +137,10 @@ impl<const N: usize> ForceColumns<N> {
 /// Hertz–Mindlin (`contact::hertz_mindlin`) on lane `lane` of a batch: the
 /// contact's kinematics `kinematics`, its law from `law`, its tangential
 /// spring in `spring` advanced in place, time step `dt` (s); the answer
-/// stored in `out` and returned. The law step of every lane batch.
+/// stored in `out` (the tangential force magnitude only when `TANGENTIAL`)
+/// and returned. The law step of every lane batch.
 #[inline(always)]
-pub fn hertz_mindlin_on_lane<const N: usize>(
+pub fn hertz_mindlin_on_lane<const N: usize, const TANGENTIAL: bool>(
     lane: usize,
     kinematics: &ContactKinematics,
     (law, spring): (&LawColumns<N>, &mut Columns3<N>),
@@ -146,7 +151,7 @@ pub fn hertz_mindlin_on_lane<const N: usize>(
     let mut lane_spring = get(spring, lane);
     let f = hertz_mindlin(kinematics, &law, &mut lane_spring, dt);
     put(spring, lane, lane_spring);
-    out.put(lane, &f);
+    out.put::<TANGENTIAL>(lane, &f);
     f
 }
 

@@ -41,6 +41,22 @@ use nalgebra::Vector3;
 /// Contacts per batch: the lanes of a batch (≈ 13 kB) stay in L1.
 pub const BATCH: usize = 32;
 
+/// What the caller of [`SphereLanes::run`] reads of each lane.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Answer {
+    /// The whole result record ([`SphereLanes::result`]): into the pairs'
+    /// result slots.
+    Record,
+    /// What a contact added straight onto its particles and the overlap
+    /// and time-step guards read: force, torques, new spring, overlap,
+    /// normal force, k_n and m*. The lanes leave the contact point, the
+    /// normal and the tangential force magnitude unwritten (zero from
+    /// `default`), a square root and seven stores fewer per contact:
+    /// 1.6–2.6 % shorter steps of the 8,000- and 30,000-sphere benches
+    /// (BENCHMARKS.md), the same bits of everything they write.
+    Forces,
+}
+
 /// The fixed flags ([`fixed_flag`]: 1.0 fixed, 0.0 free) of four records
 /// from their word 11 ([`flags_word`](crate::dem::contact::body::flags_word):
 /// the fixed flag is byte 5, 0 or 1).
@@ -316,23 +332,24 @@ impl SphereLanes {
     }
 
     /// Geometry, kinematics and law of every lane, time step `dt` (s);
-    /// `periodic`: add the affine velocity of the cell. On a CPU with AVX2
-    /// the lanes run four to an instruction (the same IEEE operations, so
-    /// the same bits as two to an instruction with SSE2).
-    pub fn run(&mut self, dt: f64, periodic: bool) {
+    /// `periodic`: add the affine velocity of the cell; `answer`: what the
+    /// caller reads. On a CPU with AVX2 the lanes run four to an
+    /// instruction (the same IEEE operations, so the same bits as two to
+    /// an instruction with SSE2).
+    pub fn run(&mut self, dt: f64, periodic: bool, answer: Answer) {
         #[cfg(target_arch = "x86_64")]
         if crate::dem::lanes::has_avx2() {
             // SAFETY: the CPU has AVX2, checked on the line above.
-            unsafe { self.run_avx2(dt, periodic) };
+            unsafe { self.run_avx2(dt, periodic, answer) };
             return;
         }
-        self.run_portable(dt, periodic);
+        self.run_portable(dt, periodic, answer);
     }
 
     /// [`run`](Self::run) compiled for the target's baseline (SSE2 on
     /// x86-64).
-    pub fn run_portable(&mut self, dt: f64, periodic: bool) {
-        self.run_inline(dt, periodic);
+    pub fn run_portable(&mut self, dt: f64, periodic: bool, answer: Answer) {
+        self.run_inline(dt, periodic, answer);
     }
 
     /// [`run`](Self::run) compiled with AVX2 (no FMA: a fused product and
@@ -342,23 +359,26 @@ impl SphereLanes {
     /// The CPU must support AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    pub unsafe fn run_avx2(&mut self, dt: f64, periodic: bool) {
-        self.run_inline(dt, periodic);
+    pub unsafe fn run_avx2(&mut self, dt: f64, periodic: bool, answer: Answer) {
+        self.run_inline(dt, periodic, answer);
     }
 
-    /// The lanes with or without the cell's affine velocity, compiled
-    /// into each caller with the caller's CPU features.
+    /// The lanes with or without the cell's affine velocity, for the
+    /// whole record or the forces, compiled into each caller with the
+    /// caller's CPU features.
     #[inline(always)]
-    fn run_inline(&mut self, dt: f64, periodic: bool) {
-        if periodic {
-            self.lanes::<true>(dt);
-        } else {
-            self.lanes::<false>(dt);
+    fn run_inline(&mut self, dt: f64, periodic: bool, answer: Answer) {
+        match (periodic, answer) {
+            (true, Answer::Record) => self.lanes::<true, true>(dt),
+            (true, Answer::Forces) => self.lanes::<true, false>(dt),
+            (false, Answer::Record) => self.lanes::<false, true>(dt),
+            (false, Answer::Forces) => self.lanes::<false, false>(dt),
         }
     }
 
+    /// `RECORD`: write all of [`Answer::Record`], else [`Answer::Forces`].
     #[inline(always)]
-    fn lanes<const PERIODIC: bool>(&mut self, dt: f64) {
+    fn lanes<const PERIODIC: bool, const RECORD: bool>(&mut self, dt: f64) {
         for lane in 0..BATCH {
             let mass_effective = effective_mass_of(
                 (self.mass_i[lane], self.mass_j[lane]),
@@ -385,16 +405,26 @@ impl SphereLanes {
                 previous_overlap: 0.0,
             };
             let columns = (&self.law, &mut self.spring);
-            let f = hertz_mindlin_on_lane(lane, &kinematics, columns, &mut self.law_force, dt);
+            let f = hertz_mindlin_on_lane::<BATCH, RECORD>(
+                lane,
+                &kinematics,
+                columns,
+                &mut self.law_force,
+                dt,
+            );
             self.overlap[lane] = g.overlap;
-            put(&mut self.normal, lane, g.normal);
-            put(&mut self.point, lane, g.point);
+            if RECORD {
+                put(&mut self.normal, lane, g.normal);
+                put(&mut self.point, lane, g.point);
+            }
             put(&mut self.torque_i, lane, g.arm_i.cross(&f.force));
             put(&mut self.torque_j, lane, g.arm_j.cross(&(-f.force)));
         }
     }
 
-    /// The result of lane `lane` (the same record the scalar path writes).
+    /// The result of lane `lane` (the same record the scalar path writes;
+    /// after [`Answer::Forces`] its point, normal and tangential force
+    /// are zero).
     #[inline(always)]
     pub fn result(&self, lane: usize) -> PairResult {
         PairResult {
@@ -630,7 +660,7 @@ mod tests {
         for batch in 0..40 {
             for cell in [None, Some(&cell)] {
                 let mut portable = loaded(batch, cell);
-                portable.run_portable(5e-7, cell.is_some());
+                portable.run_portable(5e-7, cell.is_some(), Answer::Record);
                 for lane in 0..BATCH {
                     let r = portable.result(lane);
                     let limit = 0.5 * r.normal_force;
@@ -651,7 +681,7 @@ mod tests {
                 }
                 let mut avx2 = loaded(batch, cell);
                 // SAFETY: AVX2 is present, checked above.
-                unsafe { avx2.run_avx2(5e-7, cell.is_some()) };
+                unsafe { avx2.run_avx2(5e-7, cell.is_some(), Answer::Record) };
                 assert!(
                     bits(&avx2) == bits(&portable),
                     "batch {batch}, cell {cell:?}"
@@ -661,6 +691,52 @@ mod tests {
         assert!(
             sliding > 200 && sticking > 200,
             "{sliding} sliding, {sticking} sticking"
+        );
+    }
+
+    /// With `Answer::Forces` every lane returns the bits of
+    /// `Answer::Record` in what it writes — force, torques, new spring,
+    /// overlap, normal force, k_n, m* — and zero point, normal and
+    /// tangential force; with and without a cell, in the run of this CPU.
+    #[test]
+    fn the_forces_answer_writes_the_bits_of_the_record() {
+        let mut cell = PeriodicCell::new_box(Vector3::zeros(), Vector3::repeat(0.02));
+        cell.velocity_gradient[(0, 1)] = 300.0;
+        let written = |lanes: &SphereLanes, lane: usize| -> Vec<u64> {
+            let r = lanes.result(lane);
+            let vectors = [r.force, r.torque_i, r.torque_j, lanes.spring(lane)];
+            let scalars = [
+                r.overlap,
+                r.normal_force,
+                r.normal_stiffness,
+                r.mass_effective,
+            ];
+            let mut numbers: Vec<f64> = vectors.iter().flat_map(|v| v.iter().copied()).collect();
+            numbers.extend(scalars);
+            numbers.iter().map(|x| x.to_bits()).collect()
+        };
+        let mut tangential = 0;
+        for batch in 0..40 {
+            for cell in [None, Some(&cell)] {
+                let (mut record, mut forces) = (loaded(batch, cell), loaded(batch, cell));
+                record.run(5e-7, cell.is_some(), Answer::Record);
+                forces.run(5e-7, cell.is_some(), Answer::Forces);
+                for lane in 0..BATCH {
+                    assert!(
+                        written(&forces, lane) == written(&record, lane),
+                        "lane {lane}"
+                    );
+                    let r = forces.result(lane);
+                    assert_eq!((r.point, r.normal), (Vector3::zeros(), Vector3::zeros()));
+                    assert_eq!(r.tangential_force, 0.0);
+                    tangential += usize::from(record.result(lane).tangential_force > 0.0);
+                }
+            }
+        }
+        // (so that the zeros above are the lanes' omission)
+        assert!(
+            tangential > 40 * 2 * BATCH / 2,
+            "{tangential} lanes with friction"
         );
     }
 }

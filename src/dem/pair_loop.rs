@@ -33,7 +33,7 @@ use super::ellipsoid::contact::WarmContact;
 use super::ellipsoid::lanes::EllipsoidLanes;
 use super::ellipsoid::{cached_contact, ContactFailure, ContactResult, EllipsoidPose};
 use super::material::PairLaw;
-use super::pair_lanes::{SphereLanes, BATCH};
+use super::pair_lanes::{Answer, SphereLanes, BATCH};
 #[cfg(target_arch = "x86_64")]
 use super::pair_sieve;
 use super::system::{GatherSummary, MAX_OVERLAP_RATIO};
@@ -253,9 +253,16 @@ impl PairLoop<'_> {
                 self.staged_contacts(base, touching, &mut slots, summary)
             }
             ResultSink::Slots => {
-                self.contacts_in_lanes(base, touching, &mut slots, summary, |k, r, result| {
-                    result[k] = *r;
-                })
+                let answer = Answer::Record;
+                self.contacts_in_lanes(
+                    base,
+                    touching,
+                    (&mut slots, summary),
+                    answer,
+                    |k, r, result| {
+                        result[k] = *r;
+                    },
+                )
             }
             ResultSink::Particles(force, torque, first) => {
                 // (the chunk's pair indices and the two sums of one length,
@@ -265,7 +272,9 @@ impl PairLoop<'_> {
                 let pair_i = &self.pair_i[base..base + len];
                 let pair_j = &self.pair_j[base..base + len];
                 assert_eq!(force.len(), torque.len());
-                self.contacts_in_lanes(base, touching, &mut slots, summary, |k, r, _| {
+                // (the forces and torques are all the sums read)
+                let answer = Answer::Forces;
+                self.contacts_in_lanes(base, touching, (&mut slots, summary), answer, |k, r, _| {
                     let pair = (pair_i[k] as usize, pair_j[k] as usize);
                     add_onto_particles((force, torque, first), pair, r);
                 })
@@ -335,13 +344,14 @@ impl PairLoop<'_> {
 
     /// Pass 2 in SIMD lanes ([`SphereLanes`]): the touching pairs in
     /// `touching` (slots of the chunk at `base`), a batch at a time, each
-    /// result handed to `deliver(slot, result, result slots)`.
+    /// result handed to `deliver(slot, result, result slots)`, which
+    /// reads what `answer` says of it.
     fn contacts_in_lanes(
         &self,
         base: usize,
         touching: &[u16],
-        slots: &mut PairSlots<'_>,
-        summary: &mut GatherSummary,
+        (slots, summary): (&mut PairSlots<'_>, &mut GatherSummary),
+        answer: Answer,
         mut deliver: impl FnMut(usize, &PairResult, &mut [PairResult]),
     ) {
         let mut lanes = SphereLanes::default();
@@ -390,7 +400,7 @@ impl PairLoop<'_> {
                     lanes.set_law(lane, &self.laws[self.law_index(a, b)]);
                 }
             }
-            lanes.run(self.dt, self.cell.is_some());
+            lanes.run(self.dt, self.cell.is_some(), answer);
             // (said once: a slot below the springs' length is one of every
             // slot array, a lane one of the batch)
             assert_eq!(slots.touching.len(), slots.history.len());

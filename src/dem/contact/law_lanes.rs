@@ -161,7 +161,13 @@ impl LawLanes {
                 previous_overlap: 0.0,
             };
             let columns = (&self.law, &mut self.spring);
-            hertz_mindlin_on_lane(lane, &kinematics, columns, &mut self.law_force, dt);
+            hertz_mindlin_on_lane::<LAW_LANES, true>(
+                lane,
+                &kinematics,
+                columns,
+                &mut self.law_force,
+                dt,
+            );
         }
     }
 
