@@ -532,6 +532,52 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
     }
 }
 
+/// The walls' resultants, stiffness sums and contact counts of every step
+/// without pair results (the wall loop then adds each wall contact onto
+/// its particle and its wall itself, after the particle's pairs) are those
+/// of the ordinary step, bit for bit, on one thread and on two: the packed
+/// box, walls on every face and a lid moving in. (A servo-controlled wall
+/// moves by these resultants; the trajectory alone would not show a wrong
+/// sum, since these walls do not.)
+#[test]
+fn steps_without_pair_results_give_every_step_the_same_wall_sums() {
+    let walls_of = |s: &DemSystem| -> Vec<u64> {
+        let numbers = s.walls.iter().flat_map(|w| {
+            let counts = [w.stiffness, w.contacts as f64];
+            w.force.iter().copied().chain(counts).collect::<Vec<_>>()
+        });
+        numbers.map(f64::to_bits).collect()
+    };
+    let history = |lean: bool| {
+        let mut s = packed_box();
+        s.energy.disabled = true;
+        (0..400)
+            .map(|_| {
+                match lean {
+                    true => s.step_without_pair_results().unwrap(),
+                    false => s.step().unwrap(),
+                }
+                walls_of(&s)
+            })
+            .collect::<Vec<_>>()
+    };
+    let full = on_threads(1, || history(false));
+    let touched = full
+        .iter()
+        .filter(|walls| walls.iter().any(|&b| b != 0))
+        .count();
+    assert!(touched > 300, "{touched} steps with wall contacts");
+    for threads in [1, 2] {
+        let lean = on_threads(threads, || history(true));
+        for (step, (lean, full)) in lean.iter().zip(&full).enumerate() {
+            assert!(
+                lean == full,
+                "step {step}, {threads} threads: the wall sums differ"
+            );
+        }
+    }
+}
+
 /// A particle in no pair gets the force of its walls alone in steps
 /// without pair results too: the scattered loop clears each particle's
 /// sums just before the first pair that reaches it, and those that no pair

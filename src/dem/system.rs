@@ -580,6 +580,24 @@ impl DemSystem {
     /// contact, so a slot is cleared once, when its contact ends, and the
     /// gather visits only touching slots.
     fn wall_forces(&mut self) {
+        self.wall_loop(false);
+    }
+
+    /// [`wall_forces`](Self::wall_forces) after the scattered pair loop
+    /// (`forces_scattered`), each contact also added onto its particle's
+    /// force and torque, which hold its pairs, and onto its wall's sums and
+    /// its gather chunk's summary, as the gather would add it
+    /// (`add_wall_contact`): a particle's walls in wall order after its
+    /// pairs, each wall's contacts in particle order within the chunk, so
+    /// the bits are the gather's; the wall results need not be read back.
+    /// The gather's chunk sums must be prepared (`prepare_gather`).
+    pub(super) fn wall_forces_onto_particles(&mut self) {
+        self.wall_loop(true);
+    }
+
+    /// The wall loop of [`wall_forces`](Self::wall_forces) and, with
+    /// `onto_particles`, of [`wall_forces_onto_particles`](Self::wall_forces_onto_particles).
+    fn wall_loop(&mut self, onto_particles: bool) {
         let n_walls = self.walls.len();
         if n_walls == 0 {
             return;
@@ -622,15 +640,41 @@ impl DemSystem {
             n_materials: self.materials.len(),
             dt: self.dt,
             record_energy: !self.energy.disabled,
+            guard: (self.gather_scratch.safe_overlap, &self.particles.semi_axes),
         };
         let every_wall = (0..n_walls).fold(0, |mask, w| mask | wall_bit(w));
+        let chunks = n.div_ceil(WALL_CHUNK);
+        let particle_sums = if onto_particles {
+            assert!(!wall_loop.record_energy, "the audit reads the wall results");
+            let scratch = &mut self.gather_scratch;
+            assert!(scratch.chunks.len() == chunks && scratch.walls.len() == chunks * n_walls);
+            rayon::iter::Either::Left(
+                self.particles
+                    .force
+                    .par_chunks_mut(WALL_CHUNK)
+                    .zip(self.particles.torque.par_chunks_mut(WALL_CHUNK))
+                    .zip(scratch.chunks.par_iter_mut())
+                    .zip(scratch.walls.par_chunks_mut(n_walls))
+                    .map(|(((force, torque), summary), walls)| {
+                        Some(ParticleSums {
+                            force,
+                            torque,
+                            summary,
+                            walls,
+                        })
+                    }),
+            )
+        } else {
+            rayon::iter::Either::Right((0..chunks).into_par_iter().map(|_| None))
+        };
         self.wall_history
             .par_chunks_mut(WALL_CHUNK * n_walls)
             .zip(self.wall_results.par_chunks_mut(WALL_CHUNK * n_walls))
             .zip(self.wall_energy.par_chunks_mut(WALL_CHUNK * n_walls))
             .zip(self.wall_touching.par_chunks_mut(WALL_CHUNK))
+            .zip(particle_sums)
             .enumerate()
-            .for_each(|(c, (((history, result), energy), touching))| {
+            .for_each(|(c, ((((history, result), energy), touching), mut sums))| {
                 // Without the audit the law runs in lanes, a batch at a time
                 // (`contact::law_lanes`; each contact writes its own slots,
                 // so the order does not matter).
@@ -640,6 +684,7 @@ impl DemSystem {
                 );
                 let first = c * WALL_CHUNK;
                 let mut slots = (&mut *history, &mut *result, &mut *energy);
+                let sums = &mut sums;
                 match near {
                     // Most particles are far from every wall: the
                     // candidates alone can touch one (`near_walls`).
@@ -647,19 +692,19 @@ impl DemSystem {
                         for &i in marks.candidates_in(first..first + touching.len()) {
                             let (i, near) = (i as usize, marks.near[i as usize]);
                             let touching = &mut touching[i - first];
-                            wall_loop.particle(i, first, (near, touching), &mut slots, &mut lanes);
+                            let masks = (near, touching);
+                            wall_loop.particle((i, first), masks, (&mut slots, sums), &mut lanes);
                         }
                     }
                     None => {
                         // (in a periodic cell: every particle, every wall)
                         for (offset, touching) in touching.iter_mut().enumerate() {
                             let (i, masks) = (first + offset, (every_wall, touching));
-                            wall_loop.particle(i, first, masks, &mut slots, &mut lanes);
+                            wall_loop.particle((i, first), masks, (&mut slots, sums), &mut lanes);
                         }
                     }
                 }
-                let (lanes, queued) = &mut lanes;
-                wall_laws_in_lanes(lanes, queued, (history, result), self.dt);
+                wall_loop.laws_in_lanes(&mut lanes, (history, result), (first, sums));
             });
     }
 
@@ -870,8 +915,36 @@ impl DemSystem {
 
 /// Particles per parallel task of the force gather.
 const GATHER_CHUNK: usize = 1024;
-/// Particles per parallel task of the particle–wall loop.
-const WALL_CHUNK: usize = 1024;
+/// Particles per parallel task of the particle–wall loop (the gather's:
+/// a wall loop that adds its contacts onto the particles fills the
+/// gather chunks' wall sums and summaries).
+const WALL_CHUNK: usize = GATHER_CHUNK;
+
+/// Add the live wall contact `r` in wall slot `slot` onto its particle's
+/// sums (after its pairs) and its wall's sums, checked against the overlap
+/// guard (`safe_overlap` (m), below which no overlap can trip it, and the
+/// particle's semi-axes) and noted in its gather chunk's `summary`.
+#[inline(always)]
+fn add_wall_contact(
+    r: &PairResult,
+    slot: usize,
+    (safe_overlap, semi_axes): (f64, &Vector3<f64>),
+    (sum_f, sum_t, sums): (&mut Vector3<f64>, &mut Vector3<f64>, &mut WallSums),
+    summary: &mut GatherSummary,
+) {
+    if r.overlap > safe_overlap
+        && r.overlap > MAX_OVERLAP_RATIO * semi_axes.min()
+        && summary.excessive_wall.is_none()
+    {
+        summary.excessive_wall = Some(slot);
+    }
+    summary.note_wall(r, slot);
+    *sum_f += r.force;
+    *sum_t += r.torque_i;
+    sums.force -= r.force;
+    sums.stiffness += r.normal_stiffness;
+    sums.contacts += 1;
+}
 
 /// What the force gather of one chunk of particles found: the first
 /// contacts (in list / slot order) beyond the overlap guard, and the
@@ -1085,6 +1158,19 @@ struct WallLoop<'a> {
     n_materials: usize,
     dt: f64,
     record_energy: bool,
+    /// The overlap guard's threshold (m) and every particle's semi-axes,
+    /// for the contacts added onto the particles (`add_wall_contact`).
+    guard: (f64, &'a [Vector3<f64>]),
+}
+
+/// A wall chunk's share of the particle sums, for a wall loop that adds
+/// its contacts onto them: the force and torque of its particles, its
+/// gather chunk's summary and wall sums.
+struct ParticleSums<'s> {
+    force: &'s mut [Vector3<f64>],
+    torque: &'s mut [Vector3<f64>],
+    summary: &'s mut GatherSummary,
+    walls: &'s mut [WallSums],
 }
 
 /// A wall chunk's history, result and energy slots (from its first
@@ -1102,16 +1188,17 @@ impl WallLoop<'_> {
     /// The wall contacts of particle i (of the wall chunk from particle
     /// `first` on) with the walls of `near` or of its contact bits
     /// `touching`: a contact found is queued in `lanes` (the law run when
-    /// they are full) or, with the audit, evaluated at once; a contact
-    /// that has ended is cleared; `touching` becomes the walls touched.
+    /// they are full, the results delivered into the slots and onto the
+    /// chunk's particle sums `sums` if there are any) or, with the audit,
+    /// evaluated at once; a contact that has ended is cleared; `touching`
+    /// becomes the walls touched.
     #[inline]
     fn particle(
         &self,
-        i: usize,
-        first: usize,
+        (i, first): (usize, usize),
         (near, touching): (u64, &mut u64),
-        (history, result, energy): &mut WallSlots<'_>,
-        (lanes, queued): &mut QueuedLanes,
+        ((history, result, energy), sums): (&mut WallSlots<'_>, &mut Option<ParticleSums<'_>>),
+        lanes: &mut QueuedLanes,
     ) {
         // a wall neither near nor touched has no contact to find or to clear
         if near | *touching == 0 {
@@ -1163,34 +1250,46 @@ impl WallLoop<'_> {
                 energy[slot] = f.energy();
                 continue;
             }
-            queued[lanes.load(&kinematics, law, &history[slot])] = contact;
-            if lanes.is_full() {
-                wall_laws_in_lanes(lanes, queued, (history, result), self.dt);
+            let (law_lanes, queued) = &mut *lanes;
+            queued[law_lanes.load(&kinematics, law, &history[slot])] = contact;
+            if law_lanes.is_full() {
+                self.laws_in_lanes(lanes, (history, result), (first, sums));
             }
         }
         *touching = mask;
     }
-}
 
-/// Run the law on the contacts waiting in `lanes` (`queued`, lane by
-/// lane) and write their springs and results into the chunk's `history`
-/// and `result` slots; the lanes are empty afterwards.
-fn wall_laws_in_lanes(
-    lanes: &mut LawLanes,
-    queued: &[QueuedWallContact; LAW_LANES],
-    (history, result): (&mut [Vector3<f64>], &mut [PairResult]),
-    dt: f64,
-) {
-    if lanes.is_empty() {
-        return;
+    /// Run the law on the contacts waiting in the lanes (queued lane by
+    /// lane) and write their springs and results into the chunk's
+    /// `history` and `result` slots, and, when there are particle sums
+    /// (of the chunk from particle `first` on), add each onto them in
+    /// queue order; the lanes are empty afterwards.
+    fn laws_in_lanes(
+        &self,
+        (lanes, queued): &mut QueuedLanes,
+        (history, result): (&mut [Vector3<f64>], &mut [PairResult]),
+        (first, sums): (usize, &mut Option<ParticleSums<'_>>),
+    ) {
+        if lanes.is_empty() {
+            return;
+        }
+        lanes.run(self.dt);
+        let n_walls = self.walls.len();
+        for (lane, contact) in queued.iter().enumerate().take(lanes.len()) {
+            let f = lanes.result(lane);
+            history[contact.slot] = f.spring;
+            result[contact.slot] = contact.result(&f);
+            if let Some(sums) = sums {
+                let (offset, w) = (contact.slot / n_walls, contact.slot % n_walls);
+                let guard = (self.guard.0, &self.guard.1[first + offset]);
+                let particle = (&mut sums.force[offset], &mut sums.torque[offset]);
+                let sums_of = (particle.0, particle.1, &mut sums.walls[w]);
+                let slot = first * n_walls + contact.slot;
+                add_wall_contact(&result[contact.slot], slot, guard, sums_of, sums.summary);
+            }
+        }
+        lanes.clear();
     }
-    lanes.run(dt);
-    for (lane, contact) in queued.iter().enumerate().take(lanes.len()) {
-        let f = lanes.result(lane);
-        history[contact.slot] = f.spring;
-        result[contact.slot] = contact.result(&f);
-    }
-    lanes.clear();
 }
 
 /// Ellipsoid against a wall: the exact support-point contact.

@@ -22,7 +22,7 @@
 //!   for bit: the same values added in the same order, only earlier
 //!   (`tests/dem_gather.rs` compares one and two threads).
 
-use super::{DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK, MAX_OVERLAP_RATIO};
+use super::{add_wall_contact, DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK};
 use crate::dem::boundary::wall::walls_in;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
 use crate::dem::pair_loop::{
@@ -159,9 +159,12 @@ impl DemSystem {
     }
 
     /// The force evaluation of a step without pair results (module doc):
-    /// the walls, then the pair loop adding each touching pair straight
-    /// onto its particles, then each particle's walls; the touching pairs'
-    /// result slots keep older values (`PairContacts::results_stale`).
+    /// the pair loop adding each touching pair straight onto its
+    /// particles, then the wall loop adding each particle's wall contacts
+    /// after its pairs ([`wall_forces_onto_particles`]); the touching
+    /// pairs' result slots keep older values (`PairContacts::results_stale`).
+    ///
+    /// [`wall_forces_onto_particles`]: Self::wall_forces_onto_particles
     ///
     /// The particles are split into one block per thread, contiguous in
     /// index, of about the same cost ([`update_particle_blocks`]; a pair belongs
@@ -180,7 +183,6 @@ impl DemSystem {
     /// [`update_particle_blocks`]: Self::update_particle_blocks
     pub(super) fn forces_scattered(&mut self) -> Result<()> {
         self.prepare_pairs();
-        self.wall_forces();
         self.prepare_gather();
         self.update_particle_blocks(rayon::current_num_threads());
         let failure = self.with_force_buffers(|system, contacts, (force, torque), scratch| {
@@ -192,6 +194,7 @@ impl DemSystem {
             failure
         });
         self.pair_failure(failure)?;
+        self.wall_forces_onto_particles();
         self.finish_gather()
     }
 
@@ -227,9 +230,6 @@ impl DemSystem {
             (force, torque),
             block_summaries,
         );
-        if !self.walls.is_empty() {
-            self.walls_onto_particles((force, torque), scratch);
-        }
         contacts.results_stale = true;
         failure
     }
@@ -320,33 +320,6 @@ impl DemSystem {
         }
         bounds.push(n);
         self.gather_scratch.blocks = (key, bounds);
-    }
-
-    /// After the scattered pair loop: each particle's wall contacts added
-    /// to its sums, in parallel over the gather's chunks (their wall sums
-    /// and summaries).
-    fn walls_onto_particles(
-        &self,
-        (force, torque): (&mut [Vector3<f64>], &mut [Vector3<f64>]),
-        scratch: &mut GatherScratch,
-    ) {
-        let safe_overlap = scratch.safe_overlap;
-        let walls = self.walls.len();
-        for_each_gather_chunk(
-            (force, torque),
-            scratch,
-            walls,
-            |c, (force, torque), sums| {
-                let (summary, wall_sums) = sums;
-                let first = c * GATHER_CHUNK;
-                let touching = &self.wall_touching[first..first + force.len()];
-                // (most particles touch no wall: a tight scan for those that do)
-                for (k, _) in touching.iter().enumerate().filter(|(_, &t)| t != 0) {
-                    let slices = (&mut force[k], &mut torque[k]);
-                    self.add_walls(first + k, slices, safe_overlap, summary, wall_sums);
-                }
-            },
-        );
     }
 
     /// The pair loop chunk by chunk, each followed by the gather of the
@@ -481,24 +454,14 @@ impl DemSystem {
         let touching = self.wall_touching.get(m).copied().unwrap_or(0);
         // (most particles touch no wall: the loop has no turn)
         for w in walls_in(touching, n_walls) {
-            let sums = &mut wall_sums[w];
             let slot = m * n_walls + w;
             let r = &self.wall_results[slot];
             if r.overlap <= 0.0 {
                 continue;
             }
-            if r.overlap > safe_overlap
-                && r.overlap > MAX_OVERLAP_RATIO * self.particles.semi_axes[m].min()
-                && summary.excessive_wall.is_none()
-            {
-                summary.excessive_wall = Some(slot);
-            }
-            summary.note_wall(r, slot);
-            *sum_f += r.force;
-            *sum_t += r.torque_i;
-            sums.force -= r.force;
-            sums.stiffness += r.normal_stiffness;
-            sums.contacts += 1;
+            let guard = (safe_overlap, &self.particles.semi_axes[m]);
+            let sums = (&mut *sum_f, &mut *sum_t, &mut wall_sums[w]);
+            add_wall_contact(r, slot, guard, sums, summary);
         }
     }
 
