@@ -1192,7 +1192,7 @@ impl WallLoop<'_> {
     /// chunk's particle sums `sums` if there are any) or, with the audit,
     /// evaluated at once; a contact that has ended is cleared; `touching`
     /// becomes the walls touched.
-    #[inline]
+    #[inline(always)]
     fn particle(
         &self,
         (i, first): (usize, usize),
