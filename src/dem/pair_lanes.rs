@@ -51,7 +51,8 @@ pub enum Answer {
     /// and time-step guards read: force, torques, new spring, overlap,
     /// normal force, k_n and m*. The lanes leave the contact point, the
     /// normal and the tangential force magnitude unwritten (zero from
-    /// `default`), a square root and seven stores fewer per contact:
+    /// `default` while these lanes have run with `Forces` alone, as a
+    /// chunk's do), a square root and seven stores fewer per contact:
     /// 1.6–2.6 % shorter steps of the 8,000- and 30,000-sphere benches
     /// (BENCHMARKS.md), the same bits of everything they write.
     Forces,
@@ -423,8 +424,8 @@ impl SphereLanes {
     }
 
     /// The result of lane `lane` (the same record the scalar path writes;
-    /// after [`Answer::Forces`] its point, normal and tangential force
-    /// are zero).
+    /// with [`Answer::Forces`] alone since `default`, its point, normal
+    /// and tangential force are zero).
     #[inline(always)]
     pub fn result(&self, lane: usize) -> PairResult {
         PairResult {
