@@ -108,7 +108,7 @@ fn oblique_sliding_impact_matches_impulse_solution() {
         let mut touched = false;
         for _ in 0..200_000 {
             sys.step().expect("step");
-            if sys.wall_results[0].overlap > 0.0 {
+            if sys.wall_results()[0].overlap > 0.0 {
                 touched = true;
             } else if touched {
                 break;

@@ -86,7 +86,7 @@ fn head_on_wall_impacts_along_principal_axes_match_hertz() {
             (0.0_f64, 0.0_f64, 0u64, false);
         for _ in 0..100_000 {
             sys.step().expect("step");
-            let r = sys.wall_results[0];
+            let r = sys.wall_results()[0];
             if r.overlap > 0.0 {
                 started = true;
                 contact_steps += 1;

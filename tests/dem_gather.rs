@@ -160,7 +160,7 @@ fn serial_scatter(s: &DemSystem) -> Resultants {
     }
     let n_walls = s.walls.len();
     let mut wall_force = vec![Vector3::zeros(); n_walls];
-    for (slot, r) in s.wall_results.iter().enumerate() {
+    for (slot, r) in s.wall_results().iter().enumerate() {
         if r.overlap > 0.0 {
             let (i, w) = (slot / n_walls, slot % n_walls);
             force[i] += r.force;
@@ -337,7 +337,7 @@ fn energy_audit_on_or_off_gives_the_same_trajectory_bits() {
         for _ in 0..1500 {
             s.step().unwrap();
             sliding += s.contacts.result.iter().filter(slides).count();
-            wall_sliding += s.wall_results.iter().filter(slides).count();
+            wall_sliding += s.wall_results().iter().filter(slides).count();
         }
         assert!(
             wall_sliding > 1000,
@@ -432,7 +432,10 @@ fn steps_then_bits(mut s: DemSystem, steps: usize, stepping: Stepping) -> (Vec<u
         .chain(&p.angular_acceleration)
         .chain(&s.contacts.history);
     let walls: Vec<Vector3<f64>> = s.walls.iter().map(|w| w.force).collect();
+    // (the wall results too: current again after the ordinary step,
+    // though the steps before left the live contacts' slots unwritten)
     let contact_forces = s.contacts.results().iter().map(|r| &r.force);
+    let contact_forces = contact_forces.chain(s.wall_results().iter().map(|r| &r.force));
     let bits = bits(vectors.chain(&walls).chain(contact_forces));
     (bits, skipped, s.contacts.touching())
 }
@@ -576,6 +579,16 @@ fn steps_without_pair_results_give_every_step_the_same_wall_sums() {
             );
         }
     }
+    // (such a step leaves the live wall contacts' result slots of an
+    // earlier step: reading them is refused, as for the pairs)
+    let mut s = packed_box();
+    s.energy.disabled = true;
+    (0..3).for_each(|_| s.step_without_pair_results().unwrap());
+    assert!(s.walls.iter().any(|w| w.contacts > 0));
+    let read = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| s.wall_results().len()));
+    assert!(read.is_err(), "wall results read after a step without them");
+    s.step().unwrap();
+    assert_eq!(s.wall_results().len(), s.particles.len() * s.walls.len());
 }
 
 /// A particle in no pair gets the force of its walls alone in steps
@@ -870,7 +883,7 @@ fn stability_sums_are_each_particles_contacts_in_list_order() {
             }
         }
         for w in 0..n_walls {
-            let r = &s.wall_results[m * n_walls + w];
+            let r = &s.wall_results()[m * n_walls + w];
             if r.overlap > 0.0 {
                 let xi = s.wall_laws[w].normal_damping_ratio;
                 add(&mut expected, xi, m, r, r.point - p.position[m]);
@@ -960,7 +973,7 @@ fn a_contact_with_a_wall_that_leaps_away_ends() {
     s.step().unwrap();
     assert_eq!(s.walls[0].contacts, 0);
     assert_eq!(s.wall_touching[0], 0);
-    assert_eq!(s.wall_results[0].overlap, 0.0);
+    assert_eq!(s.wall_results()[0].overlap, 0.0);
     let a = s.particles.acceleration[0];
     assert!(
         (a - s.gravity).norm() <= 1e-12 * 9.81,

@@ -144,7 +144,7 @@ fn sphere_wall_impacts_match_hertz_theory() {
             let impact = run_until_separated(
                 &mut sys,
                 |s| {
-                    let r = s.wall_results[0];
+                    let r = s.wall_results()[0];
                     (r.overlap, r.normal_force)
                 },
                 e0,

@@ -586,6 +586,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         contacts: PairContacts::default(),
         wall_history: Vec::new(),
         wall_results: Vec::new(),
+        wall_results_stale: false,
         wall_energy: Vec::new(),
         wall_touching: Vec::new(),
         near_walls: Default::default(),

@@ -334,7 +334,7 @@ fn contact_sums(
         .fold(ContactSums::default(), |a, b| a.add(*b));
     let n_walls = system.walls.len();
     let walls = system
-        .wall_results
+        .wall_results()
         .iter()
         .enumerate()
         .filter(|(_, r)| r.overlap > 0.0)

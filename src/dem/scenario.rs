@@ -415,7 +415,7 @@ impl DemSystem {
             }
         }
         let (mut contact, mut count) = (0.0, 0usize);
-        for r in self.contacts.results().iter().chain(&self.wall_results) {
+        for r in self.contacts.results().iter().chain(self.wall_results()) {
             if r.overlap > 0.0 {
                 contact += r.force.norm();
                 count += 1;

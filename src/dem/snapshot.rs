@@ -84,7 +84,7 @@ impl DemSystem {
         }
         let mut external = Vec::new();
         let n_walls = self.walls.len();
-        for (slot, r) in self.wall_results.iter().enumerate() {
+        for (slot, r) in self.wall_results().iter().enumerate() {
             if r.overlap <= 0.0 {
                 continue;
             }

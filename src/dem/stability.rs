@@ -181,7 +181,7 @@ fn particle_sums(system: &DemSystem, neighbours: &NeighbourList, m: usize) -> St
         if mask & wall_bit(w) == 0 {
             continue;
         }
-        let r = &system.wall_results[m * n_walls + w];
+        let r = &system.wall_results()[m * n_walls + w];
         if r.overlap > 0.0 {
             let law = &system.wall_laws[w * n_materials + p.material[m]];
             add(law, r, &(r.point - p.position[m]));

@@ -75,8 +75,16 @@ pub struct DemSystem {
     pub contacts: PairContacts,
     /// Tangential history of particle–wall contacts, `[i * n_walls + w]`.
     pub wall_history: Vec<Vector3<f64>>,
-    /// Particle–wall results of this step, `[i * n_walls + w]`.
-    pub wall_results: Vec<PairResult>,
+    /// Particle–wall results of this step, `[i * n_walls + w]`; read them
+    /// through [`DemSystem::wall_results`], which refuses them after a
+    /// step without pair results.
+    pub(crate) wall_results: Vec<PairResult>,
+    /// The last force evaluation added the wall contacts straight onto
+    /// the particles and left the live contacts' result slots of an
+    /// earlier step (`wall_forces_onto_particles`); an ordinary step
+    /// writes them all again. (Not saved, as `PairContacts::results_stale`.)
+    #[serde(skip)]
+    pub(crate) wall_results_stale: bool,
     /// Particle–wall energy terms of this step (energy audit only), same slots.
     #[serde(skip)]
     pub wall_energy: Vec<ContactEnergy>,
@@ -126,6 +134,17 @@ pub struct DemSystem {
 }
 
 impl DemSystem {
+    /// This step's particle–wall results, `[i * n_walls + w]` (a slot
+    /// without a contact holds the zero result). Panics after a step
+    /// without pair results, as [`PairContacts::results`] does.
+    pub fn wall_results(&self) -> &[PairResult] {
+        assert!(
+            !self.wall_results_stale,
+            "wall results read after a step without pair results (DemSystem::step_without_pair_results)"
+        );
+        &self.wall_results
+    }
+
     /// Number of walls.
     pub fn n_walls(&self) -> usize {
         self.walls.len()
@@ -522,6 +541,7 @@ impl DemSystem {
         if !self.poses.is_empty() {
             self.refresh_poses();
         }
+        self.wall_results_stale = false;
         if self.scatter_pairs() {
             self.forces_scattered()?;
         } else if rayon::current_num_threads() == 1 {
@@ -548,7 +568,7 @@ impl DemSystem {
         self.contacts
             .result
             .iter()
-            .chain(&self.wall_results)
+            .chain(self.wall_results())
             .filter(|r| r.overlap > 0.0)
             .map(|r| 0.4 * r.normal_force * r.overlap)
             .sum()
@@ -589,8 +609,11 @@ impl DemSystem {
     /// its gather chunk's summary, as the gather would add it
     /// (`add_wall_contact`): a particle's walls in wall order after its
     /// pairs, each wall's contacts in particle order within the chunk, so
-    /// the bits are the gather's; the wall results need not be read back.
-    /// The gather's chunk sums must be prepared (`prepare_gather`).
+    /// the bits are the gather's. The live contacts' result slots are not
+    /// written (`wall_results_stale`: 3–6 % of the 8,000-sphere bench's
+    /// step, BENCHMARKS.md); an ended contact's slot is still cleared, so
+    /// the next ordinary step finds every slot as it expects. The
+    /// gather's chunk sums must be prepared (`prepare_gather`).
     pub(super) fn wall_forces_onto_particles(&mut self) {
         self.wall_loop(true);
     }
@@ -726,12 +749,12 @@ impl DemSystem {
                 self.step, MAX_OVERLAP_RATIO * 100.0, smaller
             )));
         }
-        if let Some(slot) = summary.excessive_wall {
+        if let Some((slot, overlap)) = summary.excessive_wall {
             let (i, w) = (slot / n_walls, slot % n_walls);
             let smallest = p.semi_axes[i].min();
             return Err(FexdemError::Simulation(format!(
                 "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
-                self.step, self.wall_results[slot].overlap, MAX_OVERLAP_RATIO * 100.0, smallest
+                self.step, overlap, MAX_OVERLAP_RATIO * 100.0, smallest
             )));
         }
         // Pairs first: a wall contact is the stiffest only when strictly stiffer.
@@ -904,7 +927,7 @@ impl DemSystem {
             }
         }
         let n_walls = self.walls.len();
-        for (slot, r) in self.wall_results.iter().enumerate() {
+        for (slot, r) in self.wall_results().iter().enumerate() {
             if r.overlap > 0.0 {
                 count[slot / n_walls] += 1;
             }
@@ -936,7 +959,7 @@ fn add_wall_contact(
         && r.overlap > MAX_OVERLAP_RATIO * semi_axes.min()
         && summary.excessive_wall.is_none()
     {
-        summary.excessive_wall = Some(slot);
+        summary.excessive_wall = Some((slot, r.overlap));
     }
     summary.note_wall(r, slot);
     *sum_f += r.force;
@@ -953,7 +976,7 @@ fn add_wall_contact(
 pub(crate) struct GatherSummary {
     /// The first pair beyond the guard: list index and overlap (m).
     pub(crate) excessive_pair: Option<(usize, f64)>,
-    excessive_wall: Option<usize>,
+    excessive_wall: Option<(usize, f64)>,
     stiffest_pair: Stiffest,
     stiffest_wall: Stiffest,
 }
@@ -1025,7 +1048,7 @@ impl GatherSummary {
     fn then(self, later: &GatherSummary) -> GatherSummary {
         GatherSummary {
             excessive_pair: first_of(self.excessive_pair, later.excessive_pair, |p| p.0),
-            excessive_wall: first_of(self.excessive_wall, later.excessive_wall, |&w| w),
+            excessive_wall: first_of(self.excessive_wall, later.excessive_wall, |w| w.0),
             stiffest_pair: self.stiffest_pair.stiffer(later.stiffest_pair),
             stiffest_wall: self.stiffest_wall.stiffer(later.stiffest_wall),
         }
@@ -1278,14 +1301,19 @@ impl WallLoop<'_> {
         for (lane, contact) in queued.iter().enumerate().take(lanes.len()) {
             let f = lanes.result(lane);
             history[contact.slot] = f.spring;
-            result[contact.slot] = contact.result(&f);
-            if let Some(sums) = sums {
-                let (offset, w) = (contact.slot / n_walls, contact.slot % n_walls);
-                let guard = (self.guard.0, &self.guard.1[first + offset]);
-                let particle = (&mut sums.force[offset], &mut sums.torque[offset]);
-                let sums_of = (particle.0, particle.1, &mut sums.walls[w]);
-                let slot = first * n_walls + contact.slot;
-                add_wall_contact(&result[contact.slot], slot, guard, sums_of, sums.summary);
+            let r = contact.result(&f);
+            match sums {
+                // (the result slot is not written: its 160 bytes were the
+                // largest cost of a wall contact, `wall_results_stale`)
+                Some(sums) => {
+                    let (offset, w) = (contact.slot / n_walls, contact.slot % n_walls);
+                    let guard = (self.guard.0, &self.guard.1[first + offset]);
+                    let particle = (&mut sums.force[offset], &mut sums.torque[offset]);
+                    let sums_of = (particle.0, particle.1, &mut sums.walls[w]);
+                    let slot = first * n_walls + contact.slot;
+                    add_wall_contact(&r, slot, guard, sums_of, sums.summary);
+                }
+                None => result[contact.slot] = r,
             }
         }
         lanes.clear();
@@ -1369,6 +1397,7 @@ impl DemSystem {
             contacts: PairContacts::default(),
             wall_history: Vec::new(),
             wall_results: Vec::new(),
+            wall_results_stale: false,
             wall_energy: Vec::new(),
             wall_touching: Vec::new(),
             near_walls: NearWalls::default(),

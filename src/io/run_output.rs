@@ -109,7 +109,7 @@ pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()>
         }
     }
     let n_walls = system.walls.len();
-    for (slot, r) in system.wall_results.iter().enumerate() {
+    for (slot, r) in system.wall_results().iter().enumerate() {
         if r.overlap > 0.0 {
             let (i, w) = (slot / n_walls, slot % n_walls);
             row(i, &format!("wall:{w}"), r, r.point)?;

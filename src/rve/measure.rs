@@ -40,7 +40,7 @@ pub fn for_each_contact(
         }
     }
     let n_walls = system.walls.len();
-    for (slot, r) in system.wall_results.iter().enumerate() {
+    for (slot, r) in system.wall_results().iter().enumerate() {
         if r.overlap > 0.0 {
             let i = slot / n_walls;
             let arm = r.point - system.particles.position[i];
@@ -73,7 +73,7 @@ impl ContactSlot {
     pub fn normal_stiffness(&self, system: &DemSystem) -> f64 {
         match *self {
             ContactSlot::Pair(k) => system.contacts.results()[k].normal_stiffness,
-            ContactSlot::Wall(s) => system.wall_results[s].normal_stiffness,
+            ContactSlot::Wall(s) => system.wall_results()[s].normal_stiffness,
             ContactSlot::Load => 0.0,
         }
     }

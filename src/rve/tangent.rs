@@ -59,7 +59,7 @@ fn tangential_stiffness(system: &DemSystem, slot: ContactSlot) -> f64 {
             let n_walls = system.walls.len();
             let (i, w) = (s / n_walls, s % n_walls);
             (
-                &system.wall_results[s],
+                &system.wall_results()[s],
                 &system.wall_laws[w * nm + p.material[i]],
             )
         }
