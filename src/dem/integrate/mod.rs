@@ -603,9 +603,6 @@ pub(crate) fn series_rotation(theta: &Vector3<f64>, angle_squared: f64) -> UnitQ
 mod rotation_tests {
     use super::*;
 
-    /// The series quaternion equals the exact exponential map to round-off
-    /// over the range it is used for (|θ| < 1e-2), and beyond it the exact
-    /// map is used.
     /// The kick's fixed point stops within its tolerance of the fixed
     /// point itself (here: the iteration run on until it no longer moves),
     /// for rotations from the DEM range (|ω|Δt ~ 1e-9) to well beyond it
@@ -646,6 +643,9 @@ mod rotation_tests {
         assert_eq!(checked, 100);
     }
 
+    /// The series quaternion equals the exact exponential map to round-off
+    /// over the range it is used for (|θ| < 1e-2), and beyond it the exact
+    /// map is used.
     #[test]
     fn series_rotation_matches_the_exponential_map() {
         for &angle in &[1e-12, 1e-8, 1e-5, 1e-4, 3e-3, 9.9e-3, 1e-2, 0.3, 2.0] {
