@@ -616,6 +616,7 @@ impl DemSystem {
     /// gather's chunk sums must be prepared (`prepare_gather`).
     pub(super) fn wall_forces_onto_particles(&mut self) {
         self.wall_loop(true);
+        self.wall_results_stale = !self.walls.is_empty();
     }
 
     /// The wall loop of [`wall_forces`](Self::wall_forces) and, with
@@ -1308,8 +1309,11 @@ impl WallLoop<'_> {
                 Some(sums) => {
                     let (offset, w) = (contact.slot / n_walls, contact.slot % n_walls);
                     let guard = (self.guard.0, &self.guard.1[first + offset]);
-                    let particle = (&mut sums.force[offset], &mut sums.torque[offset]);
-                    let sums_of = (particle.0, particle.1, &mut sums.walls[w]);
+                    let sums_of = (
+                        &mut sums.force[offset],
+                        &mut sums.torque[offset],
+                        &mut sums.walls[w],
+                    );
                     let slot = first * n_walls + contact.slot;
                     add_wall_contact(&r, slot, guard, sums_of, sums.summary);
                 }

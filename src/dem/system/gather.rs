@@ -195,7 +195,6 @@ impl DemSystem {
         });
         self.pair_failure(failure)?;
         self.wall_forces_onto_particles();
-        self.wall_results_stale = !self.walls.is_empty();
         self.finish_gather()
     }
 
