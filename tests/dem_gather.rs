@@ -948,6 +948,48 @@ fn the_first_bad_particle_is_named_for_any_thread_count() {
     }
 }
 
+/// A particle that leaves the domain in the middle of a run of steps
+/// without pair results — whose kicks leave the positions and velocities
+/// in the body records, the particle arrays behind — is named at the step
+/// of `step`, with the position `step` reports: the arrays are brought up
+/// to date before the message is written. Particle 3,600 (the first of
+/// the top layer, which no lid holds down here) flies up at 400 m/s, past
+/// half the skin after 16 steps (the neighbour list is rebuilt in the
+/// run), and crosses the top of the domain, 0.32 mm above it, at the
+/// 40th; 1 and 2 threads.
+#[test]
+fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step() {
+    let failure = |threads: usize, batched: bool| {
+        on_threads(threads, || {
+            let (seeds, lengths) = lattice_of(20, 20, 10);
+            let mut s = packed_box_of((seeds, lengths));
+            s.walls.truncate(5);
+            s.energy.disabled = true;
+            s.step().unwrap();
+            s.domain.1.z = s.particles.position[3600].z + 0.32 * R;
+            s.particles.velocity[3600] = Vector3::new(0.0, 0.0, 400.0);
+            let error = if batched {
+                s.steps_without_pair_results(200)
+                    .expect_err("a particle leaves")
+            } else {
+                (0..200)
+                    .try_for_each(|_| s.step())
+                    .expect_err("a particle leaves")
+            };
+            (error.to_string(), s.step)
+        })
+    };
+    for threads in [1, 2] {
+        let (stepped, step) = failure(threads, false);
+        assert!(
+            stepped.contains("particle 3600 left the domain"),
+            "{threads} threads: {stepped}"
+        );
+        assert!((30..64).contains(&step), "step {step}: {stepped}");
+        assert_eq!(failure(threads, true), (stepped, step), "{threads} threads");
+    }
+}
+
 /// A wall that leaps away (by more than half the skin, so the near-wall
 /// marks are made anew and no longer mark it near the sphere it touched)
 /// ends that contact at the next evaluation: the contact loop still visits

@@ -595,6 +595,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         drift_pending: false,
         drifted_ahead: None,
         accelerations_stale: false,
+        state_in_records: false,
         domain,
         energy_budget: 0.0,
         poses: Vec::new(),

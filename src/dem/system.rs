@@ -44,6 +44,10 @@ use rayon::prelude::*;
 
 mod gather;
 
+/// Steps between two checks of the kinetic energy against the energy the
+/// boundaries and gravity can have supplied (`check_state`).
+const ENERGY_CHECK_EVERY: u64 = 64;
+
 /// Overlap beyond this fraction of the smaller radius stops the run.
 pub const MAX_OVERLAP_RATIO: f64 = 0.05;
 /// The time step may not exceed this fraction of the critical step
@@ -116,6 +120,15 @@ pub struct DemSystem {
     /// refuse them ([`DemSystem::velocity_now`]).
     #[serde(skip)]
     pub accelerations_stale: bool,
+    /// Inside [`DemSystem::steps_without_pair_results`]: the last kick
+    /// left the positions and velocities in the body records only
+    /// (`integrate::kick_and_drift_on_records`), and `particles.position`,
+    /// `velocity` and `angular_velocity` are those of an earlier step
+    /// until [`restore_particle_state`](Self::restore_particle_state),
+    /// which every reader of them inside the run calls first; never set
+    /// when the run returns.
+    #[serde(skip)]
+    pub(crate) state_in_records: bool,
     /// Box outside which a particle has "left the domain" (m).
     pub domain: (Vector3<f64>, Vector3<f64>),
     /// Energy guard: kinetic energy at the start plus every energy the
@@ -227,7 +240,10 @@ impl DemSystem {
         // (the energy audit reads the velocities at the force instant)
         let skip_accelerations = self.gather_scratch.skip_pair_results && self.energy.disabled;
         let kick = (self.gravity, self.background_damping, self.dt);
-        let bad = if drift_ahead && self.periodic.is_none() && self.energy.disabled {
+        let bad = if drift_ahead && skip_accelerations && self.records_may_hold_state() {
+            self.kick_and_drift_on_records(kick, &bounds)
+        } else if drift_ahead && self.periodic.is_none() && self.energy.disabled {
+            self.restore_particle_state();
             let mut bad = None;
             let drifted = self.watched_drift(|particles, watch, bodies| {
                 let (found, moved) = integrate::kick_and_drift_watched(
@@ -244,6 +260,7 @@ impl DemSystem {
             self.drifted_ahead = Some(drifted);
             bad
         } else {
+            self.restore_particle_state();
             integrate::kick_watched(&mut self.particles, kick, !skip_accelerations, &bounds)
         };
         self.accelerations_stale = skip_accelerations;
@@ -251,6 +268,68 @@ impl DemSystem {
         self.update_energy_audit();
         self.account_boundary_work();
         self.check_state(bad)
+    }
+
+    /// Whether this step's kick and the next drift may leave the state in
+    /// the body records (`integrate::kick_and_drift_on_records`): all
+    /// spheres in open space, no energy audit, and nothing that reads the
+    /// particles before the next force evaluation — no point loads (whose
+    /// work bound reads the velocities), no servo (which reads the
+    /// positions), not a step whose state check weighs the kinetic energy.
+    fn records_may_hold_state(&self) -> bool {
+        self.periodic.is_none()
+            && self.energy.disabled
+            && self.poses.is_empty()
+            && self.loads.is_empty()
+            && !self.has_servo()
+            && !self.step.is_multiple_of(ENERGY_CHECK_EVERY)
+    }
+
+    /// The kick of this step and the drift to the next on the body
+    /// records, the arrays left behind (`state_in_records`); the first bad
+    /// particle, with the arrays restored for the message about it.
+    fn kick_and_drift_on_records(
+        &mut self,
+        kick: (Vector3<f64>, f64, f64),
+        bounds: &integrate::StateBounds,
+    ) -> Option<usize> {
+        let watch = self.neighbours.displacement_watch(self.particles.len());
+        let (bad, moved) = integrate::kick_and_drift_on_records(
+            &mut self.particles,
+            kick,
+            bounds,
+            watch.as_ref(),
+            &mut self.bodies,
+        );
+        self.drifted_ahead = Some(Drifted {
+            moved_beyond_skin: watch.map(|_| moved),
+            bodies_current: true,
+        });
+        self.state_in_records = true;
+        if bad.is_some() {
+            self.restore_particle_state();
+        }
+        bad
+    }
+
+    /// Copy the positions and velocities the last kicks left in the body
+    /// records back into the particle arrays, when they did
+    /// (`state_in_records`).
+    pub(crate) fn restore_particle_state(&mut self) {
+        if !std::mem::take(&mut self.state_in_records) {
+            return;
+        }
+        let p = &mut self.particles;
+        let state = p
+            .position
+            .iter_mut()
+            .zip(&mut p.velocity)
+            .zip(&mut p.angular_velocity);
+        for (((x, v), w), body) in state.zip(&self.bodies) {
+            *x = body.position;
+            *v = body.velocity;
+            *w = body.angular_velocity;
+        }
     }
 
     /// The drift of a step: positions and orientations to the next step,
@@ -299,6 +378,7 @@ impl DemSystem {
         if outcome.is_err() {
             self.drifted_ahead = None;
         }
+        self.restore_particle_state();
         outcome
     }
 
@@ -523,6 +603,10 @@ impl DemSystem {
     /// All forces and torques of step n at the current positions, with
     /// what the drift just before found out (`drifted`).
     fn compute_forces(&mut self, drifted: Drifted) -> Result<()> {
+        // (only the scattered pair and wall loops read the state from the records)
+        if !(drifted.moved_beyond_skin == Some(false) && self.scatter_pairs()) {
+            self.restore_particle_state();
+        }
         self.refresh_periodic_neighbours()?;
         let p = &self.particles;
         let rebuild = self.periodic.is_none()
@@ -817,7 +901,7 @@ impl DemSystem {
                 self.step
             )));
         }
-        if self.step.is_multiple_of(64) {
+        if self.step.is_multiple_of(ENERGY_CHECK_EVERY) {
             let energy = self.kinetic_energy();
             let supplied = self.energy_budget + self.gravity_energy_bound();
             if energy > 2.0 * supplied + 1e-30 {
@@ -1410,6 +1494,7 @@ impl DemSystem {
             drift_pending: false,
             drifted_ahead: None,
             accelerations_stale: false,
+            state_in_records: false,
             domain: (
                 lower - Vector3::repeat(margin),
                 upper + Vector3::repeat(margin),

@@ -61,6 +61,7 @@ use turn_lanes::turn_all;
 
 mod drift_lanes;
 mod kick_lanes;
+mod record_lanes;
 mod state_check;
 mod turn_lanes;
 
@@ -284,6 +285,63 @@ pub fn kick_and_drift_watched(
         || (None, false),
         |a, b| (a.0.into_iter().chain(b.0).min(), a.1 | b.1),
     )
+}
+
+/// [`kick_and_drift_watched`] for spheres only (no ellipsoid), without
+/// the accelerations, on the body records `bodies` (`record_lanes`): the
+/// kick reads v and ω from each particle's record and the drift leaves x,
+/// v and ω there, with the orientations turned in `particles`; the
+/// position and velocity arrays of `particles` are left as they were. The
+/// records must hold the state at the kick (those of the force evaluation
+/// just made). The same bits and the same answers as
+/// [`kick_and_drift_watched`]; the caller copies the state back into the
+/// arrays before anything else reads them.
+pub fn kick_and_drift_on_records(
+    particles: &mut Particles,
+    (gravity, alpha, dt): (Vector3<f64>, f64, f64),
+    bounds: &StateBounds,
+    watch: Option<&DisplacementWatch>,
+    bodies: &mut [ContactBody],
+) -> (Option<usize>, bool) {
+    debug_assert!(particles.shape.iter().all(|s| *s == ParticleShape::Sphere));
+    assert_eq!(bodies.len(), particles.len(), "one record per particle");
+    let factors = KickFactors::new(gravity, alpha, dt);
+    let Particles {
+        force,
+        torque,
+        inertia,
+        orientation,
+        ..
+    } = particles;
+    let (force, torque, inertia) = (&*force, &*torque, &*inertia);
+    bodies
+        .par_chunks_mut(CHUNK)
+        .zip(orientation.par_chunks_mut(CHUNK))
+        .enumerate()
+        .map(|(c, (bodies, q))| {
+            let base = c * CHUNK;
+            let range = base..base + bodies.len();
+            let reads = record_lanes::RecordKickReads {
+                force: &force[range.clone()],
+                torque: &torque[range.clone()],
+                inertia: &inertia[range.clone()],
+            };
+            record_lanes::kick_records(&factors, bodies, &reads);
+            if let Some(k) = record_lanes::first_bad_record(bounds, bodies) {
+                return (Some(base + k), false);
+            }
+            turn_lanes::turn_all_records(q, bodies, dt);
+            record_lanes::advance_records(bodies, dt);
+            let moved = watch.is_some_and(|watch| {
+                let reference = watch.reference.get(range).unwrap_or(&[]);
+                record_lanes::records_moved_beyond(bodies, reference, watch.limit_squared)
+            });
+            (None, moved)
+        })
+        .reduce(
+            || (None, false),
+            |a, b| (a.0.into_iter().chain(b.0).min(), a.1 | b.1),
+        )
 }
 
 /// The inertia of one body at orientation q_n in the global frame.

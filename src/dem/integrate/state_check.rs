@@ -66,12 +66,22 @@ impl StateBounds {
             // SAFETY: the CPU has AVX2.
             let (finite, (low, high)) =
                 unsafe { screen_avx2(components(x), components(v), components(w)) };
-            let inside = (0..3).all(|k| (self.lower[k] <= low[k]) & (high[k] <= self.upper[k]));
-            return !finite | (self.bounded & !inside);
+            return self.fails_screen(finite, (&low, &high));
         }
         // (a plain loop without a branch per particle)
         let states = x.iter().zip(v.iter()).zip(w.iter());
         states.fold(false, |any, ((x, v), w)| any | self.is_bad(x, v, w))
+    }
+}
+
+impl StateBounds {
+    /// Whether a chunk fails the screen given its findings: the sums of
+    /// its components are not all `finite`, or the box of its positions
+    /// (smallest and largest on each axis) reaches out of the domain.
+    #[inline]
+    pub(super) fn fails_screen(&self, finite: bool, (low, high): (&[f64; 3], &[f64; 3])) -> bool {
+        let inside = (0..3).all(|k| (self.lower[k] <= low[k]) & (high[k] <= self.upper[k]));
+        !finite | (self.bounded & !inside)
     }
 }
 

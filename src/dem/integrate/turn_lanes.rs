@@ -17,6 +17,7 @@
 
 use super::super::lanes::{get, put, Column, Columns3};
 use super::{renormalised, series_rotation, turn, SERIES_LIMIT};
+use crate::dem::contact::body::ContactBody;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector4};
 
 /// Particles per batch.
@@ -56,7 +57,7 @@ fn turn_all_inline(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     let mut q_batches = q.chunks_exact_mut(LANES);
     let mut w_batches = w.chunks_exact(LANES);
     for (q, w) in (&mut q_batches).zip(&mut w_batches) {
-        turn_batch(q, w, dt);
+        turn_batch(q, |lane| w[lane], dt);
     }
     let rest = q_batches.into_remainder().iter_mut();
     for (q, w) in rest.zip(w_batches.remainder()) {
@@ -64,14 +65,50 @@ fn turn_all_inline(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     }
 }
 
-/// One batch of [`LANES`] particles.
+/// [`turn_all`] with the angular velocities of the body records `bodies`
+/// (`record_lanes`), same length as `q`.
+pub fn turn_all_records(q: &mut [UnitQuaternion<f64>], bodies: &[ContactBody], dt: f64) {
+    #[cfg(target_arch = "x86_64")]
+    if crate::dem::lanes::has_avx2() {
+        // SAFETY: the CPU has AVX2, checked on the line above.
+        unsafe { turn_all_records_avx2(q, bodies, dt) };
+        return;
+    }
+    turn_all_records_inline(q, bodies, dt);
+}
+
+/// [`turn_all_records`] compiled with AVX2 (no FMA).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn turn_all_records_avx2(q: &mut [UnitQuaternion<f64>], bodies: &[ContactBody], dt: f64) {
+    turn_all_records_inline(q, bodies, dt);
+}
+
+/// Whole batches in lanes, the rest one at a time, as [`turn_all_inline`].
 #[inline(always)]
-fn turn_batch(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
+fn turn_all_records_inline(q: &mut [UnitQuaternion<f64>], bodies: &[ContactBody], dt: f64) {
+    let mut q_batches = q.chunks_exact_mut(LANES);
+    let mut body_batches = bodies.chunks_exact(LANES);
+    for (q, bodies) in (&mut q_batches).zip(&mut body_batches) {
+        turn_batch(q, |lane| bodies[lane].angular_velocity, dt);
+    }
+    let rest = q_batches.into_remainder().iter_mut();
+    for (q, body) in rest.zip(body_batches.remainder()) {
+        turn(q, &body.angular_velocity, dt);
+    }
+}
+
+/// One batch of [`LANES`] particles, the angular velocity of lane k `w(k)`.
+#[inline(always)]
+fn turn_batch(q: &mut [UnitQuaternion<f64>], w: impl Fn(usize) -> Vector3<f64>, dt: f64) {
     let mut theta: Columns3<LANES> = [[0.0; LANES]; 3];
     let mut angle_squared: Column<LANES> = [0.0; LANES];
     let mut quaternion: [Column<LANES>; 4] = [[0.0; LANES]; 4];
     for lane in 0..LANES {
-        put(&mut theta, lane, w[lane] * dt);
+        put(&mut theta, lane, w(lane) * dt);
         for (c, column) in quaternion.iter_mut().enumerate() {
             column[lane] = q[lane].coords[c];
         }
@@ -91,7 +128,7 @@ fn turn_batch(q: &mut [UnitQuaternion<f64>], w: &[Vector3<f64>], dt: f64) {
     for lane in 0..LANES {
         let t2 = angle_squared[lane];
         if t2 >= SERIES_LIMIT {
-            turn(&mut q[lane], &w[lane], dt);
+            turn(&mut q[lane], &w(lane), dt);
         } else if t2 > 0.0 {
             let coords = Vector4::from_fn(|c, _| quaternion[c][lane]);
             q[lane] = UnitQuaternion::new_unchecked(Quaternion::from(coords));
