@@ -319,17 +319,21 @@ impl DemSystem {
         if !std::mem::take(&mut self.state_in_records) {
             return;
         }
+        const RESTORE_CHUNK: usize = 4096;
         let p = &mut self.particles;
-        let state = p
-            .position
-            .iter_mut()
-            .zip(&mut p.velocity)
-            .zip(&mut p.angular_velocity);
-        for (((x, v), w), body) in state.zip(&self.bodies) {
-            *x = body.position;
-            *v = body.velocity;
-            *w = body.angular_velocity;
-        }
+        p.position
+            .par_chunks_mut(RESTORE_CHUNK)
+            .zip(p.velocity.par_chunks_mut(RESTORE_CHUNK))
+            .zip(p.angular_velocity.par_chunks_mut(RESTORE_CHUNK))
+            .zip(self.bodies.par_chunks(RESTORE_CHUNK))
+            .for_each(|(((x, v), w), bodies)| {
+                let state = x.iter_mut().zip(v).zip(w);
+                for (((x, v), w), body) in state.zip(bodies) {
+                    *x = body.position;
+                    *v = body.velocity;
+                    *w = body.angular_velocity;
+                }
+            });
     }
 
     /// The drift of a step: positions and orientations to the next step,
