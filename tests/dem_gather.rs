@@ -784,7 +784,8 @@ fn ellipsoid_pairs_give_the_lanes_the_scalar_bits() {
 
 /// With ellipsoids a step without pair results runs the general one-pass
 /// pair loop and adds each contact onto its particles (one thread; on two
-/// the ordinary parallel loops run): the same trajectory bits as `step`.
+/// the ordinary parallel loops run), and a run of them on one thread keeps
+/// the state in the body records: the same trajectory bits as `step`.
 /// A third of the packed box's particles are tri-axial ellipsoids, so
 /// ellipsoid–ellipsoid, ellipsoid–sphere and sphere–sphere contacts are
 /// made, kept and ended against the walls and the moving lid.
@@ -797,6 +798,8 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
     let (lean, skipped, _) = run(Stepping::WithoutResults, 1);
     let (lean_two, skipped_two, _) = run(Stepping::WithoutResults, 2);
     let (batched_two, _, _) = run(Stepping::Batched, 2);
+    // (on one thread the batched kicks leave the state in the records)
+    let (batched, _, _) = run(Stepping::Batched, 1);
     assert!(
         skipped >= 800 * 15 / 16 - 1,
         "{skipped} steps skipped the results"
@@ -811,6 +814,10 @@ fn ellipsoids_without_pair_results_follow_the_same_trajectory_bits() {
     assert!(
         full == batched_two,
         "batched on two threads: the trajectories differ"
+    );
+    assert!(
+        full == batched,
+        "batched on one thread: the trajectories differ"
     );
 }
 

@@ -191,11 +191,15 @@ impl DemSystem {
     /// particles, spheres too: a sphere meets an ellipsoid as a = b = c = r).
     fn refresh_poses(&mut self) {
         if self.poses.len() != self.particles.len() {
+            debug_assert!(!self.state_in_records);
             self.initialise_poses();
         }
-        let p = &self.particles;
+        // (the centres from the body records, which hold the current
+        // positions at every force evaluation — also inside a run on
+        // records, whose position arrays lag: `state_in_records`)
+        let (bodies, orientation) = (&self.bodies, &self.particles.orientation);
         self.poses.par_iter_mut().enumerate().for_each(|(i, pose)| {
-            *pose = EllipsoidPose::new(pose.shape, p.position[i], p.orientation[i])
+            *pose = EllipsoidPose::new(pose.shape, bodies[i].position, orientation[i])
         });
     }
 
@@ -271,15 +275,17 @@ impl DemSystem {
     }
 
     /// Whether this step's kick and the next drift may leave the state in
-    /// the body records (`integrate::kick_and_drift_on_records`): all
-    /// spheres in open space, no energy audit, and nothing that reads the
+    /// the body records (`integrate::kick_and_drift_on_records`): open
+    /// space, no energy audit, and nothing that reads the
     /// particles before the next force evaluation — no point loads (whose
     /// work bound reads the velocities), no servo (which reads the
     /// positions), not a step whose state check weighs the kinetic energy.
     fn records_may_hold_state(&self) -> bool {
+        // (ellipsoids take the scattered loops on one thread only: on
+        // more the arrays would be restored at every evaluation)
         self.periodic.is_none()
             && self.energy.disabled
-            && self.poses.is_empty()
+            && (self.poses.is_empty() || rayon::current_num_threads() == 1)
             && self.loads.is_empty()
             && !self.has_servo()
             && !self.step.is_multiple_of(ENERGY_CHECK_EVERY)

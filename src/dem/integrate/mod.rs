@@ -287,8 +287,8 @@ pub fn kick_and_drift_watched(
     )
 }
 
-/// [`kick_and_drift_watched`] for spheres only (no ellipsoid), without
-/// the accelerations, on the body records `bodies` (`record_lanes`): the
+/// [`kick_and_drift_watched`] without the accelerations, on the body
+/// records `bodies` (`record_lanes`): the
 /// kick reads v and ω from each particle's record and the drift leaves x,
 /// v and ω there, with the orientations turned in `particles`; the
 /// position and velocity arrays of `particles` are left as they were. The
@@ -303,7 +303,6 @@ pub fn kick_and_drift_on_records(
     watch: Option<&DisplacementWatch>,
     bodies: &mut [ContactBody],
 ) -> (Option<usize>, bool) {
-    debug_assert!(particles.shape.iter().all(|s| *s == ParticleShape::Sphere));
     assert_eq!(bodies.len(), particles.len(), "one record per particle");
     let factors = KickFactors::new(gravity, alpha, dt);
     let Particles {
@@ -325,6 +324,7 @@ pub fn kick_and_drift_on_records(
                 force: &force[range.clone()],
                 torque: &torque[range.clone()],
                 inertia: &inertia[range.clone()],
+                orientation: q,
             };
             record_lanes::kick_records(&factors, bodies, &reads);
             if let Some(k) = record_lanes::first_bad_record(bounds, bodies) {

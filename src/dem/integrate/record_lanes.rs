@@ -1,4 +1,4 @@
-//! The kick and the next drift of a chunk of spheres on their body
+//! The kick and the next drift of a chunk of particles on their body
 //! records, for a run of steps whose particle state nobody reads between
 //! two force evaluations (`DemSystem::steps_without_pair_results`).
 //!
@@ -15,29 +15,56 @@
 //! anything else reads them (`DemSystem::restore_particle_state`).
 //!
 //! The arithmetic is that of [`kick_particle`](super::kick_lanes::kick_particle)
-//! for a free sphere (a fixed one keeps its velocities), of the state
+//! for a free sphere or ellipsoid (a fixed one keeps its velocities), of the state
 //! check, of the turn and of the drift `x += Δt v`, component by
 //! component, so the bits are those of `integrate::kick_and_drift_watched`
 //! (`tests::records_give_the_bits_of_the_arrays`). With AVX2 a record's
-//! three vectors go through the lanes four words at a time (x, y, z and
-//! the record's constant word, which is put back untouched).
+//! x and v go through the lanes four words at a time (x, y, z and the
+//! record's constant word, radius or mass, which is put back untouched);
+//! ω goes as a pair and a single number, since its fourth word, the
+//! flags, must stay out of the arithmetic ([`kick_records_avx2`]).
 
 use super::kick_lanes::{spin_kick, translation_kick, KickFactors};
 use super::state_check::StateBounds;
+use super::RigidInertia;
 use crate::dem::contact::body::ContactBody;
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// What the kick of a chunk reads besides its records: the forces (N),
-/// torques (N m) and principal moments of inertia (kg m²) of its
-/// particles, index k of the chunk at k.
+/// torques (N m), principal moments of inertia (kg m²) and orientations
+/// of its particles, index k of the chunk at k.
 pub struct RecordKickReads<'a> {
     pub force: &'a [Vector3<f64>],
     pub torque: &'a [Vector3<f64>],
     pub inertia: &'a [Vector3<f64>],
+    pub orientation: &'a [UnitQuaternion<f64>],
 }
 
-/// The kick of every free sphere of the chunk `bodies` (all spheres):
-/// eq. (29) on the velocities of its record.
+/// The kick of an ellipsoid's record `body`, particle p of the chunk:
+/// eq. (29) for v, and for ω the implicit-midpoint update of its angular
+/// momentum (`RigidInertia::kick`, module doc of `integrate`), as
+/// [`kick_particle`](super::kick_lanes::kick_particle) does it.
+#[inline(never)]
+fn kick_ellipsoid_record(
+    k: &KickFactors,
+    body: &mut ContactBody,
+    reads: &RecordKickReads,
+    p: usize,
+) {
+    let j = RigidInertia::new(&reads.orientation[p], &reads.inertia[p]);
+    body.velocity = translation_kick(k, &body.velocity, &reads.force[p], body.mass);
+    body.angular_velocity = j.kick(
+        &body.angular_velocity,
+        &reads.torque[p],
+        k.decay,
+        k.gain,
+        k.dt,
+    );
+}
+
+/// The kick of every free particle of the chunk `bodies`: eq. (29) on the
+/// velocities of its record (an ellipsoid's rotation by
+/// [`kick_ellipsoid_record`]).
 pub fn kick_records(k: &KickFactors, bodies: &mut [ContactBody], reads: &RecordKickReads) {
     #[cfg(target_arch = "x86_64")]
     if crate::dem::lanes::has_avx2() {
@@ -54,6 +81,10 @@ pub fn kick_records_portable(k: &KickFactors, bodies: &mut [ContactBody], reads:
     let (force, torque, inertia) = (&reads.force[..n], &reads.torque[..n], &reads.inertia[..n]);
     for (p, body) in bodies.iter_mut().enumerate() {
         if body.fixed {
+            continue;
+        }
+        if !body.sphere {
+            kick_ellipsoid_record(k, body, reads, p);
             continue;
         }
         body.velocity = translation_kick(k, &body.velocity, &force[p], body.mass);
@@ -88,6 +119,10 @@ pub unsafe fn kick_records_avx2(
     let (decay_pair, gain_pair) = (_mm_set1_pd(k.decay), _mm_set1_pd(k.gain));
     for (p, body) in bodies.iter_mut().enumerate() {
         if body.fixed {
+            continue;
+        }
+        if !body.sphere {
+            kick_ellipsoid_record(k, body, reads, p);
             continue;
         }
         let inverse_mass = _mm256_set1_pd(1.0 / body.mass);
@@ -303,8 +338,8 @@ mod tests {
         (k as f64 * 0.618_033_988_749_895).fract()
     }
 
-    /// `n` spheres with spread positions, velocities, spins, forces and
-    /// torques, every seventh fixed.
+    /// `n` particles with spread positions, velocities, spins, forces and
+    /// torques, every fifth a tri-axial ellipsoid, every seventh fixed.
     fn spheres(n: usize) -> Particles {
         let u = |k: usize, m: usize| uniform(13 * k + m) - 0.5;
         let vector = |k: usize, m: usize, scale: f64| {
@@ -321,7 +356,13 @@ mod tests {
                 material: k % 3,
                 fixed: k % 7 == 3,
             };
-            p.push_sphere(&seed, 2500.0);
+            if k % 5 == 1 {
+                let semi_axes = Vector3::new(1.5, 1.0, 0.6) * seed.radius;
+                p.push_ellipsoid(&seed, semi_axes, 2500.0)
+                    .expect("ordered semi-axes");
+            } else {
+                p.push_sphere(&seed, 2500.0);
+            }
             p.force[k] = vector(k, 12, 1e-2);
             p.torque[k] = vector(k, 15, 1e-5);
         }
@@ -336,7 +377,8 @@ mod tests {
     }
 
     /// The kick, state check, turn and drift on the records give the bits
-    /// of `kick_and_drift_watched` on the arrays: positions, velocities,
+    /// of `kick_and_drift_watched` on the arrays, for spheres and
+    /// ellipsoids, free and fixed: positions, velocities,
     /// spins and orientations, the records' constants untouched, the same
     /// first bad particle and the same answer of the displacement watch,
     /// for a chunk and a half and for a few particles, with and without a
@@ -503,6 +545,7 @@ mod tests {
                 force: &p.force,
                 torque: &p.torque,
                 inertia: &p.inertia,
+                orientation: &p.orientation,
             };
             let (mut a, mut b) = (bodies.clone(), bodies);
             super::kick_records_portable(&k, &mut a, &reads);
