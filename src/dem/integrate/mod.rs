@@ -62,6 +62,7 @@ use turn_lanes::turn_all;
 mod drift_lanes;
 mod kick_lanes;
 mod record_lanes;
+mod rigid_lanes;
 mod state_check;
 mod turn_lanes;
 
@@ -345,6 +346,7 @@ pub fn kick_and_drift_on_records(
 }
 
 /// The inertia of one body at orientation q_n in the global frame.
+#[derive(Clone, Copy, Debug)]
 pub struct RigidInertia {
     /// `J_n = R diag(I) Rᵀ` (kg m²).
     pub j: Matrix3<f64>,

@@ -25,6 +25,7 @@
 //! flags, must stay out of the arithmetic ([`kick_records_avx2`]).
 
 use super::kick_lanes::{spin_kick, translation_kick, KickFactors};
+use super::rigid_lanes;
 use super::state_check::StateBounds;
 use super::RigidInertia;
 use crate::dem::contact::body::ContactBody;
@@ -40,31 +41,67 @@ pub struct RecordKickReads<'a> {
     pub orientation: &'a [UnitQuaternion<f64>],
 }
 
-/// The kick of an ellipsoid's record `body`, particle p of the chunk:
-/// eq. (29) for v, and for ω the implicit-midpoint update of its angular
-/// momentum (`RigidInertia::kick`, module doc of `integrate`), as
-/// [`kick_particle`](super::kick_lanes::kick_particle) does it.
+/// The kick of the free ellipsoids of the chunk `bodies`, [`rigid_lanes::LANES`]
+/// at a time: eq. (29) for v, and for ω the implicit-midpoint update of
+/// the angular momentum (`RigidInertia::kick`, module doc of `integrate`),
+/// as [`kick_particle`](super::kick_lanes::kick_particle) does it (the
+/// same bits: `rigid_lanes`).
 #[inline(never)]
-fn kick_ellipsoid_record(
+fn kick_ellipsoid_records(k: &KickFactors, bodies: &mut [ContactBody], reads: &RecordKickReads) {
+    let mut batch = [0usize; rigid_lanes::LANES];
+    let mut queued = 0;
+    for p in 0..bodies.len() {
+        if bodies[p].sphere || bodies[p].fixed {
+            continue;
+        }
+        batch[queued] = p;
+        queued += 1;
+        if queued == rigid_lanes::LANES {
+            kick_ellipsoid_batch(k, bodies, reads, &batch);
+            queued = 0;
+        }
+    }
+    if queued > 0 {
+        // (the last batch filled up with its first particle, kicked once)
+        let last: [usize; rigid_lanes::LANES] =
+            std::array::from_fn(|l| batch[if l < queued { l } else { 0 }]);
+        kick_ellipsoid_batch(k, bodies, reads, &last);
+    }
+}
+
+/// One batch of [`kick_ellipsoid_records`], the particles `batch` of the
+/// chunk (a particle listed twice is kicked once).
+fn kick_ellipsoid_batch(
     k: &KickFactors,
-    body: &mut ContactBody,
+    bodies: &mut [ContactBody],
     reads: &RecordKickReads,
-    p: usize,
+    batch: &[usize; rigid_lanes::LANES],
 ) {
-    let j = RigidInertia::new(&reads.orientation[p], &reads.inertia[p]);
-    body.velocity = translation_kick(k, &body.velocity, &reads.force[p], body.mass);
-    body.angular_velocity = j.kick(
-        &body.angular_velocity,
-        &reads.torque[p],
-        k.decay,
-        k.gain,
-        k.dt,
-    );
+    let mut lanes = rigid_lanes::RigidBatch::default();
+    for (l, &p) in batch.iter().enumerate() {
+        let inertia = RigidInertia::new(&reads.orientation[p], &reads.inertia[p]);
+        lanes.set(l, &inertia, &bodies[p].angular_velocity, &reads.torque[p]);
+    }
+    let (w_new, large) = rigid_lanes::kick_lanes(k, &lanes);
+    for (l, &p) in batch.iter().enumerate() {
+        if batch[..l].contains(&p) {
+            continue;
+        }
+        let body = &mut bodies[p];
+        let (w_old, torque) = (body.angular_velocity, &reads.torque[p]);
+        body.velocity = translation_kick(k, &body.velocity, &reads.force[p], body.mass);
+        body.angular_velocity = if large[l] {
+            let inertia = RigidInertia::new(&reads.orientation[p], &reads.inertia[p]);
+            inertia.kick(&w_old, torque, k.decay, k.gain, k.dt)
+        } else {
+            Vector3::new(w_new[0][l], w_new[1][l], w_new[2][l])
+        };
+    }
 }
 
 /// The kick of every free particle of the chunk `bodies`: eq. (29) on the
-/// velocities of its record (an ellipsoid's rotation by
-/// [`kick_ellipsoid_record`]).
+/// velocities of its record (the ellipsoids after the spheres, by
+/// [`kick_ellipsoid_records`]).
 pub fn kick_records(k: &KickFactors, bodies: &mut [ContactBody], reads: &RecordKickReads) {
     #[cfg(target_arch = "x86_64")]
     if crate::dem::lanes::has_avx2() {
@@ -79,16 +116,17 @@ pub fn kick_records(k: &KickFactors, bodies: &mut [ContactBody], reads: &RecordK
 pub fn kick_records_portable(k: &KickFactors, bodies: &mut [ContactBody], reads: &RecordKickReads) {
     let n = bodies.len();
     let (force, torque, inertia) = (&reads.force[..n], &reads.torque[..n], &reads.inertia[..n]);
+    let mut ellipsoids = false;
     for (p, body) in bodies.iter_mut().enumerate() {
-        if body.fixed {
-            continue;
-        }
-        if !body.sphere {
-            kick_ellipsoid_record(k, body, reads, p);
+        ellipsoids |= !body.sphere;
+        if body.fixed | !body.sphere {
             continue;
         }
         body.velocity = translation_kick(k, &body.velocity, &force[p], body.mass);
         body.angular_velocity = spin_kick(k, &body.angular_velocity, &torque[p], &inertia[p]);
+    }
+    if ellipsoids {
+        kick_ellipsoid_records(k, bodies, reads);
     }
 }
 
@@ -117,12 +155,10 @@ pub unsafe fn kick_records_avx2(
     let gain = _mm256_set1_pd(k.gain);
     let gravity = _mm256_setr_pd(k.gravity.x, k.gravity.y, k.gravity.z, 0.0);
     let (decay_pair, gain_pair) = (_mm_set1_pd(k.decay), _mm_set1_pd(k.gain));
+    let mut ellipsoids = false;
     for (p, body) in bodies.iter_mut().enumerate() {
-        if body.fixed {
-            continue;
-        }
-        if !body.sphere {
-            kick_ellipsoid_record(k, body, reads, p);
+        ellipsoids |= !body.sphere;
+        if body.fixed | !body.sphere {
             continue;
         }
         let inverse_mass = _mm256_set1_pd(1.0 / body.mass);
@@ -146,6 +182,9 @@ pub unsafe fn kick_records_avx2(
             let w_z = *words.add(10);
             *words.add(10) = w_z * k.decay + (t.z / moments.z) * k.gain;
         }
+    }
+    if ellipsoids {
+        kick_ellipsoid_records(k, bodies, reads);
     }
 }
 
