@@ -975,6 +975,7 @@ fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step
             s.step().unwrap();
             s.domain.1.z = s.particles.position[3600].z + 0.32 * R;
             s.particles.velocity[3600] = Vector3::new(0.0, 0.0, 400.0);
+            let builds = s.neighbours.builds;
             let error = if batched {
                 s.steps_without_pair_results(200)
                     .expect_err("a particle leaves")
@@ -983,6 +984,7 @@ fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step
                     .try_for_each(|_| s.step())
                     .expect_err("a particle leaves")
             };
+            assert!(s.neighbours.builds > builds, "a rebuild in the run");
             (error.to_string(), s.step)
         })
     };
