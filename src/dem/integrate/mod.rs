@@ -445,9 +445,16 @@ impl RigidInertia {
 #[inline]
 fn rotate(theta: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
     let t2 = theta.norm_squared();
-    if t2 >= 1e-4 {
+    if t2 >= SERIES_LIMIT {
         return UnitQuaternion::from_scaled_axis(*theta).transform_vector(v);
     }
+    rotate_by_series(theta, v, t2)
+}
+
+/// [`rotate`] for `t2 = |θ|² <` [`SERIES_LIMIT`], by the series (no branch,
+/// so that a loop of them over lanes vectorises: `rigid_lanes`).
+#[inline(always)]
+pub(crate) fn rotate_by_series(theta: &Vector3<f64>, v: &Vector3<f64>, t2: f64) -> Vector3<f64> {
     // Products by the reciprocals, not divisions (a division costs as much
     // as a dozen products, and these run for every particle and step).
     let s = 1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0) * (1.0 - t2 * (1.0 / 42.0)));

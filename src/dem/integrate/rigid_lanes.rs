@@ -15,15 +15,17 @@
 //! DEM) is flagged, for the caller to kick it with the scalar kick.
 
 use super::kick_lanes::KickFactors;
-use super::{RigidInertia, FIXED_POINT_ITERATIONS, FIXED_POINT_TOLERANCE, SERIES_LIMIT};
+use super::SERIES_LIMIT;
+use super::{rotate_by_series, RigidInertia, FIXED_POINT_ITERATIONS, FIXED_POINT_TOLERANCE};
+use crate::dem::lanes::{self, get, put};
 use nalgebra::Vector3;
 
 /// Particles per batch.
 pub const LANES: usize = 4;
 
-type Column = [f64; LANES];
+type Column = lanes::Column<LANES>;
 /// Three components per lane, `[c][lane]`.
-pub type Columns3 = [Column; 3];
+pub type Columns3 = lanes::Columns3<LANES>;
 
 /// A 3 × 3 matrix per lane, `m[3 r + c][lane]`.
 type Matrices = [Column; 9];
@@ -41,22 +43,10 @@ fn times(m: &Matrices, v: &Columns3) -> Columns3 {
     out
 }
 
-/// `a × b` per lane (nalgebra's `cross`).
-#[inline(always)]
-fn cross(a: &Columns3, b: &Columns3) -> Columns3 {
-    let mut out = [[0.0; LANES]; 3];
-    for l in 0..LANES {
-        out[0][l] = a[1][l] * b[2][l] - a[2][l] * b[1][l];
-        out[1][l] = a[2][l] * b[0][l] - a[0][l] * b[2][l];
-        out[2][l] = a[0][l] * b[1][l] - a[1][l] * b[0][l];
-    }
-    out
-}
-
-/// `|v|²` per lane (nalgebra's `norm_squared`).
+/// `|v|²` per lane.
 #[inline(always)]
 fn norm_squared(v: &Columns3) -> Column {
-    std::array::from_fn(|l| v[0][l] * v[0][l] + v[1][l] * v[1][l] + v[2][l] * v[2][l])
+    std::array::from_fn(|l| get(v, l).norm_squared())
 }
 
 /// `s v` per lane.
@@ -65,28 +55,17 @@ fn scaled(v: &Columns3, s: f64) -> Columns3 {
     v.map(|c| c.map(|x| x * s))
 }
 
-/// `rotate(θ, v)` of `integrate` per lane, by its series (the rotation by
-/// the angle |θ| about θ); `large[l]` is set where |θ|² is beyond the
+/// `rotate(θ, v)` of `integrate` per lane, by its series
+/// ([`rotate_by_series`]); `large[l]` is set where |θ|² is beyond the
 /// series (the scalar kick then redoes that lane).
 #[inline(always)]
 fn rotate(theta: &Columns3, v: &Columns3, large: &mut [bool; LANES]) -> Columns3 {
-    let t2 = norm_squared(theta);
-    let mut s = [0.0; LANES];
-    let mut c = [0.0; LANES];
-    for l in 0..LANES {
-        let t2 = t2[l];
-        s[l] = 1.0 - t2 * (1.0 / 6.0) * (1.0 - t2 * (1.0 / 20.0) * (1.0 - t2 * (1.0 / 42.0)));
-        c[l] =
-            0.5 * (1.0 - t2 * (1.0 / 12.0) * (1.0 - t2 * (1.0 / 30.0) * (1.0 - t2 * (1.0 / 56.0))));
-        large[l] |= t2 >= SERIES_LIMIT;
-    }
-    let tv = cross(theta, v);
-    let ttv = cross(theta, &tv);
     let mut out = [[0.0; LANES]; 3];
-    for k in 0..3 {
-        for l in 0..LANES {
-            out[k][l] = v[k][l] + tv[k][l] * s[l] + ttv[k][l] * c[l];
-        }
+    for (l, large) in large.iter_mut().enumerate() {
+        let theta = get(theta, l);
+        let t2 = theta.norm_squared();
+        *large |= t2 >= SERIES_LIMIT;
+        put(&mut out, l, rotate_by_series(&theta, &get(v, l), t2));
     }
     out
 }
