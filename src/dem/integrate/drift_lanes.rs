@@ -116,11 +116,25 @@ fn moved_beyond(x: &[Vector3<f64>], x0: &[Vector3<f64>], limit: f64) -> bool {
         largest[0] = largest[0].max(d * d);
     }
     let bound = largest.iter().fold(0.0f64, |m, &s| m.max(s));
-    if 3.001 * bound <= limit {
+    screened_then_exact(bound, x[..n].iter(), &x0[..n], limit)
+}
+
+/// The displacement test after its screen (module doc): false when the
+/// largest squared component `largest` of any displacement clears the
+/// limit, `3.001 M ≤ limit`; else whether some position of `x` is more
+/// than `√limit` from its reference in `x0`, `|x − x₀|² > limit`.
+#[inline(always)]
+pub(super) fn screened_then_exact<'a>(
+    largest: f64,
+    x: impl Iterator<Item = &'a Vector3<f64>>,
+    x0: &[Vector3<f64>],
+    limit: f64,
+) -> bool {
+    if 3.001 * largest <= limit {
         return false;
     }
     // (a plain loop without a branch per particle)
-    x[..n].iter().zip(&x0[..n]).fold(false, |moved, (x, x0)| {
+    x.zip(x0).fold(false, |moved, (x, x0)| {
         moved | ((x - x0).norm_squared() > limit)
     })
 }

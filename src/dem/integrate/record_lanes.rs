@@ -300,9 +300,9 @@ unsafe fn advance_records_avx2(bodies: &mut [ContactBody], dt: f64) {
 }
 
 /// Whether some record is more than `√limit` (m) from its reference
-/// position `x0`: the screen of `drift_lanes` (the largest squared
-/// component M of any displacement; none can exceed the limit when
-/// `3.001 M ≤ limit`), then the exact test `|x − x₀|² > limit`.
+/// position `x0`: the screen and exact test of `drift_lanes`
+/// (`screened_then_exact`) on the largest squared component of any
+/// displacement.
 pub fn records_moved_beyond(bodies: &[ContactBody], x0: &[Vector3<f64>], limit: f64) -> bool {
     let n = bodies.len().min(x0.len());
     let (bodies, x0) = (&bodies[..n], &x0[..n]);
@@ -315,12 +315,8 @@ pub fn records_moved_beyond(bodies: &[ContactBody], x0: &[Vector3<f64>], limit: 
     };
     #[cfg(not(target_arch = "x86_64"))]
     let largest = largest_squared_component(bodies, x0);
-    if 3.001 * largest <= limit {
-        return false;
-    }
-    bodies.iter().zip(x0).fold(false, |moved, (b, x0)| {
-        moved | ((b.position - x0).norm_squared() > limit)
-    })
+    let positions = bodies.iter().map(|b| &b.position);
+    super::drift_lanes::screened_then_exact(largest, positions, x0, limit)
 }
 
 /// The largest squared component of the displacements `x − x₀` (m²; a
