@@ -299,18 +299,14 @@ impl DemSystem {
         kick: (Vector3<f64>, f64, f64),
         bounds: &integrate::StateBounds,
     ) -> Option<usize> {
-        let watch = self.neighbours.displacement_watch(self.particles.len());
-        let (bad, moved) = integrate::kick_and_drift_on_records(
-            &mut self.particles,
-            kick,
-            bounds,
-            watch.as_ref(),
-            &mut self.bodies,
-        );
-        self.drifted_ahead = Some(Drifted {
-            moved_beyond_skin: watch.map(|_| moved),
-            bodies_current: true,
+        let mut bad = None;
+        let drifted = self.watched_drift(|particles, watch, bodies| {
+            let (found, moved) =
+                integrate::kick_and_drift_on_records(particles, kick, bounds, watch, bodies);
+            bad = found;
+            moved
         });
+        self.drifted_ahead = Some(drifted);
         self.state_in_records = true;
         if bad.is_some() {
             self.restore_particle_state();
@@ -613,7 +609,8 @@ impl DemSystem {
     /// All forces and torques of step n at the current positions, with
     /// what the drift just before found out (`drifted`).
     fn compute_forces(&mut self, drifted: Drifted) -> Result<()> {
-        // (only the scattered pair and wall loops read the state from the records)
+        // (only the scattered pair and wall loops and the ellipsoids' poses
+        // read the state from the records)
         if !(drifted.moved_beyond_skin == Some(false) && self.scatter_pairs()) {
             self.restore_particle_state();
         }
