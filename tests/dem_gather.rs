@@ -999,6 +999,41 @@ fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step
     }
 }
 
+/// An overlap with a wall beyond the guard's 5 % in a run of steps
+/// without pair results — where, on one thread, each chunk of particles
+/// has its walls, kick and drift right after its pairs, and the guard
+/// reads the chunks' findings only at the end of the evaluation — stops
+/// the run at the step of `step` with its message. Particle 3,400 (the
+/// fourth of the 4,000 particles' chunks of 1,024, at the wall x = 0)
+/// is thrown at that wall at 400 m/s; 1 and 2 threads.
+#[test]
+fn a_wall_overlap_in_a_run_of_steps_without_pair_results_is_named_as_by_step() {
+    let failure = |threads: usize, batched: bool| {
+        on_threads(threads, || {
+            let (seeds, lengths) = lattice_of(20, 20, 10);
+            let mut s = packed_box_of((seeds, lengths));
+            s.energy.disabled = true;
+            s.step().unwrap();
+            s.particles.velocity[3400] = Vector3::new(-400.0, 0.0, 0.0);
+            let error = if batched {
+                s.steps_without_pair_results(200).expect_err("an overlap")
+            } else {
+                (0..200).try_for_each(|_| s.step()).expect_err("an overlap")
+            };
+            (error.to_string(), s.step)
+        })
+    };
+    for threads in [1, 2] {
+        let (stepped, step) = failure(threads, false);
+        assert!(
+            stepped.contains("between particle 3400 and wall 0 exceeds 5 %"),
+            "{threads} threads: {stepped}"
+        );
+        assert!(step % 64 != 0, "step {step} is not a stability-check step");
+        assert_eq!(failure(threads, true), (stepped, step), "{threads} threads");
+    }
+}
+
 /// A wall that leaps away (by more than half the skin, so the near-wall
 /// marks are made anew and no longer mark it near the sphere it touched)
 /// ends that contact at the next evaluation: the contact loop still visits

@@ -8,7 +8,9 @@
 //! accelerations belong to step n, which is when stresses are evaluated.
 //! A run of steps that nobody reads in between
 //! (`steps_without_pair_results`) does each kick and the next step's drift
-//! in one pass over the particles, chunk by chunk, with the same bits.
+//! in one pass over the particles, chunk by chunk, with the same bits; on
+//! one thread that pass trails the force evaluation, each chunk of
+//! particles kicked as soon as its pairs and walls are done (`kick_along`).
 //!
 //! Shapes: a sphere–sphere pair takes the exact sphere fast path; a pair
 //! with an ellipsoid goes through `cached_contact`: the cheap rejection of
@@ -43,6 +45,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 
 mod gather;
+mod kick_along;
 
 /// Steps between two checks of the kinetic energy against the energy the
 /// boundaries and gravity can have supplied (`check_state`).
@@ -238,13 +241,16 @@ impl DemSystem {
             self.time += self.dt;
         }
         let drifted = drifted.unwrap_or_default();
-        self.compute_forces(drifted)?;
-        self.update_servos();
-        let bounds = self.state_bounds();
         // (the energy audit reads the velocities at the force instant)
         let skip_accelerations = self.gather_scratch.skip_pair_results && self.energy.disabled;
         let kick = (self.gravity, self.background_damping, self.dt);
-        let bad = if drift_ahead && skip_accelerations && self.records_may_hold_state() {
+        let bounds = self.state_bounds();
+        let on_records = drift_ahead && skip_accelerations && self.records_may_hold_state();
+        let kicked = self.compute_forces(drifted, on_records.then_some((kick, &bounds)))?;
+        self.update_servos();
+        let bad = if let Some((bad, moved_beyond_skin)) = kicked {
+            self.records_kicked(bad, moved_beyond_skin)
+        } else if on_records {
             self.kick_and_drift_on_records(kick, &bounds)
         } else if drift_ahead && self.periodic.is_none() && self.energy.disabled {
             self.restore_particle_state();
@@ -306,7 +312,23 @@ impl DemSystem {
             bad = found;
             moved
         });
-        self.drifted_ahead = Some(drifted);
+        self.records_kicked(bad, drifted.moved_beyond_skin)
+    }
+
+    /// After a kick and drift on the records that found the first bad
+    /// particle `bad` and (with a displacement watch) whether a particle
+    /// moved beyond it: the state is in the records, the next step starts
+    /// from that drift; the arrays restored for the message about a bad
+    /// particle.
+    fn records_kicked(
+        &mut self,
+        bad: Option<usize>,
+        moved_beyond_skin: Option<bool>,
+    ) -> Option<usize> {
+        self.drifted_ahead = Some(Drifted {
+            moved_beyond_skin,
+            bodies_current: true,
+        });
         self.state_in_records = true;
         if bad.is_some() {
             self.restore_particle_state();
@@ -434,7 +456,7 @@ impl DemSystem {
     /// probe of a fixed configuration, `steps = 0`): accelerations from the
     /// force balance, velocities unchanged.
     pub fn evaluate_only(&mut self) -> Result<()> {
-        self.compute_forces(Drifted::default())?;
+        self.compute_forces(Drifted::default(), None)?;
         let p = &mut self.particles;
         for i in 0..p.len() {
             if p.fixed[i] {
@@ -608,7 +630,13 @@ impl DemSystem {
 
     /// All forces and torques of step n at the current positions, with
     /// what the drift just before found out (`drifted`).
-    fn compute_forces(&mut self, drifted: Drifted) -> Result<()> {
+    /// With `kick`, the kick and drift on the records may trail the
+    /// evaluation (`forces_scattered`): what they found, if they ran.
+    fn compute_forces(
+        &mut self,
+        drifted: Drifted,
+        kick: Option<kick_along::KickAlong<'_>>,
+    ) -> Result<Option<kick_along::Kicked>> {
         // (only the scattered pair and wall loops and the ellipsoids' poses
         // read the state from the records)
         if !(drifted.moved_beyond_skin == Some(false) && self.scatter_pairs()) {
@@ -633,8 +661,9 @@ impl DemSystem {
             self.refresh_poses();
         }
         self.wall_results_stale = false;
+        let mut kicked = None;
         if self.scatter_pairs() {
-            self.forces_scattered()?;
+            kicked = self.forces_scattered(kick)?;
         } else if rayon::current_num_threads() == 1 {
             self.forces_in_one_pass()?;
         } else {
@@ -643,12 +672,14 @@ impl DemSystem {
             self.accumulate()?;
         }
         if self.step.is_multiple_of(super::stability::CHECK_EVERY) {
+            // (not a step of the scattered loops: the arrays are current)
+            debug_assert!(kicked.is_none());
             super::stability::check_particle_stability(self)?;
         }
         if self.step == 0 && !self.drift_pending {
             self.energy_budget += self.initial_elastic_energy();
         }
-        Ok(())
+        Ok(kicked)
     }
 
     /// Elastic energy stored in the contacts of a configuration given with
@@ -670,8 +701,14 @@ impl DemSystem {
     /// What every chunk of the pair loop reads (after `prepare_pairs`),
     /// with the overlap guard's threshold `safe_overlap` (m).
     fn pair_loop(&self, safe_overlap: f64) -> PairLoop<'_> {
+        self.pair_loop_over(&self.bodies, safe_overlap)
+    }
+
+    /// [`pair_loop`](Self::pair_loop) on the body records `bodies` (the
+    /// system's, taken out of it).
+    fn pair_loop_over<'a>(&'a self, bodies: &'a [ContactBody], safe_overlap: f64) -> PairLoop<'a> {
         PairLoop {
-            bodies: &self.bodies,
+            bodies,
             poses: &self.poses,
             pair_i: &self.neighbours.pair_i,
             pair_j: &self.neighbours.pair_j,
@@ -713,9 +750,56 @@ impl DemSystem {
     /// The wall loop of [`wall_forces`](Self::wall_forces) and, with
     /// `onto_particles`, of [`wall_forces_onto_particles`](Self::wall_forces_onto_particles).
     fn wall_loop(&mut self, onto_particles: bool) {
+        if !self.prepare_wall_loop() {
+            return;
+        }
+        let n_walls = self.walls.len();
+        let mut buffers = self.take_wall_buffers();
+        let chunks = self.particles.len().div_ceil(WALL_CHUNK);
+        self.with_force_buffers(|system, _, (force, torque), scratch| {
+            let wall_loop = system.wall_loop_over(&system.bodies, scratch.safe_overlap);
+            let particle_sums = if onto_particles {
+                assert!(!wall_loop.record_energy, "the audit reads the wall results");
+                assert!(scratch.chunks.len() == chunks && scratch.walls.len() == chunks * n_walls);
+                rayon::iter::Either::Left(
+                    force
+                        .par_chunks_mut(WALL_CHUNK)
+                        .zip(torque.par_chunks_mut(WALL_CHUNK))
+                        .zip(scratch.chunks.par_iter_mut())
+                        .zip(scratch.walls.par_chunks_mut(n_walls))
+                        .map(|(((force, torque), summary), walls)| {
+                            Some(ParticleSums {
+                                force,
+                                torque,
+                                summary,
+                                walls,
+                            })
+                        }),
+                )
+            } else {
+                rayon::iter::Either::Right((0..chunks).into_par_iter().map(|_| None))
+            };
+            buffers
+                .history
+                .par_chunks_mut(WALL_CHUNK * n_walls)
+                .zip(buffers.result.par_chunks_mut(WALL_CHUNK * n_walls))
+                .zip(buffers.energy.par_chunks_mut(WALL_CHUNK * n_walls))
+                .zip(buffers.touching.par_chunks_mut(WALL_CHUNK))
+                .zip(particle_sums)
+                .enumerate()
+                .for_each(|(c, ((((history, result), energy), touching), sums))| {
+                    wall_loop.chunk(c, (history, result, energy), touching, sums);
+                });
+        });
+        self.put_wall_buffers(buffers);
+    }
+
+    /// Size the wall loop's slots and masks and make the near-wall marks
+    /// current; false when there are no walls.
+    fn prepare_wall_loop(&mut self) -> bool {
         let n_walls = self.walls.len();
         if n_walls == 0 {
-            return;
+            return false;
         }
         let n = self.particles.len();
         if self.wall_touching.len() != n {
@@ -726,101 +810,58 @@ impl DemSystem {
         }
         // The near-wall marks need the displacement bound of the plain
         // neighbour list; in a periodic cell every particle visits every wall.
-        let skin = self.neighbours.skin;
-        let builds = self.neighbours.builds;
-        let near = if self.periodic.is_none() {
-            if !self.near_walls.is_valid(&self.walls, builds, n, skin) {
-                self.near_walls.rebuild(
-                    &self.walls,
-                    (
-                        self.neighbours.reference_positions(),
-                        &self.particles.radius,
-                    ),
-                    &self.wall_touching,
-                    builds,
-                    skin,
-                );
-            }
-            Some(&self.near_walls)
-        } else {
-            None
-        };
-        // (the pair loop's body records, current here, hold what a wall
-        // contact reads of its particle in one place)
-        let wall_loop = WallLoop {
-            bodies: &self.bodies,
+        let (skin, builds) = (self.neighbours.skin, self.neighbours.builds);
+        if self.periodic.is_none() && !self.near_walls.is_valid(&self.walls, builds, n, skin) {
+            self.near_walls.rebuild(
+                &self.walls,
+                (
+                    self.neighbours.reference_positions(),
+                    &self.particles.radius,
+                ),
+                &self.wall_touching,
+                builds,
+                skin,
+            );
+        }
+        true
+    }
+
+    /// What every chunk of the wall loop reads, with the body records
+    /// `bodies` (the pair loop's, current at a force evaluation: what a
+    /// wall contact reads of its particle, in one place) and the overlap
+    /// guard's threshold `safe_overlap` (m).
+    fn wall_loop_over<'a>(&'a self, bodies: &'a [ContactBody], safe_overlap: f64) -> WallLoop<'a> {
+        let n_walls = self.walls.len();
+        WallLoop {
+            bodies,
             poses: &self.poses,
             walls: &self.walls,
             laws: &self.wall_laws,
             n_materials: self.materials.len(),
             dt: self.dt,
             record_energy: !self.energy.disabled,
-            guard: (self.gather_scratch.safe_overlap, &self.particles.semi_axes),
-        };
-        let every_wall = (0..n_walls).fold(0, |mask, w| mask | wall_bit(w));
-        let chunks = n.div_ceil(WALL_CHUNK);
-        let particle_sums = if onto_particles {
-            assert!(!wall_loop.record_energy, "the audit reads the wall results");
-            let scratch = &mut self.gather_scratch;
-            assert!(scratch.chunks.len() == chunks && scratch.walls.len() == chunks * n_walls);
-            rayon::iter::Either::Left(
-                self.particles
-                    .force
-                    .par_chunks_mut(WALL_CHUNK)
-                    .zip(self.particles.torque.par_chunks_mut(WALL_CHUNK))
-                    .zip(scratch.chunks.par_iter_mut())
-                    .zip(scratch.walls.par_chunks_mut(n_walls))
-                    .map(|(((force, torque), summary), walls)| {
-                        Some(ParticleSums {
-                            force,
-                            torque,
-                            summary,
-                            walls,
-                        })
-                    }),
-            )
-        } else {
-            rayon::iter::Either::Right((0..chunks).into_par_iter().map(|_| None))
-        };
-        self.wall_history
-            .par_chunks_mut(WALL_CHUNK * n_walls)
-            .zip(self.wall_results.par_chunks_mut(WALL_CHUNK * n_walls))
-            .zip(self.wall_energy.par_chunks_mut(WALL_CHUNK * n_walls))
-            .zip(self.wall_touching.par_chunks_mut(WALL_CHUNK))
-            .zip(particle_sums)
-            .enumerate()
-            .for_each(|(c, ((((history, result), energy), touching), mut sums))| {
-                // Without the audit the law runs in lanes, a batch at a time
-                // (`contact::law_lanes`; each contact writes its own slots,
-                // so the order does not matter).
-                let mut lanes = (
-                    LawLanes::default(),
-                    [QueuedWallContact::default(); LAW_LANES],
-                );
-                let first = c * WALL_CHUNK;
-                let mut slots = (&mut *history, &mut *result, &mut *energy);
-                let sums = &mut sums;
-                match near {
-                    // Most particles are far from every wall: the
-                    // candidates alone can touch one (`near_walls`).
-                    Some(marks) => {
-                        for &i in marks.candidates_in(first..first + touching.len()) {
-                            let (i, near) = (i as usize, marks.near[i as usize]);
-                            let touching = &mut touching[i - first];
-                            let masks = (near, touching);
-                            wall_loop.particle((i, first), masks, (&mut slots, sums), &mut lanes);
-                        }
-                    }
-                    None => {
-                        // (in a periodic cell: every particle, every wall)
-                        for (offset, touching) in touching.iter_mut().enumerate() {
-                            let (i, masks) = (first + offset, (every_wall, touching));
-                            wall_loop.particle((i, first), masks, (&mut slots, sums), &mut lanes);
-                        }
-                    }
-                }
-                wall_loop.laws_in_lanes(&mut lanes, (history, result), (first, sums));
-            });
+            guard: (safe_overlap, &self.particles.semi_axes),
+            near: self.periodic.is_none().then_some(&self.near_walls),
+            every_wall: (0..n_walls).fold(0, |mask, w| mask | wall_bit(w)),
+        }
+    }
+
+    /// The wall slots and masks, taken out of the system for a wall loop
+    /// that reads the rest of it (put back with [`Self::put_wall_buffers`]).
+    fn take_wall_buffers(&mut self) -> WallBuffers {
+        WallBuffers {
+            history: std::mem::take(&mut self.wall_history),
+            result: std::mem::take(&mut self.wall_results),
+            energy: std::mem::take(&mut self.wall_energy),
+            touching: std::mem::take(&mut self.wall_touching),
+        }
+    }
+
+    fn put_wall_buffers(&mut self, buffers: WallBuffers) {
+        self.wall_history = buffers.history;
+        self.wall_results = buffers.result;
+        self.wall_energy = buffers.energy;
+        self.wall_touching = buffers.touching;
     }
 
     /// The overlap guard and the stable-step check on what the gather found.
@@ -1276,6 +1317,19 @@ struct WallLoop<'a> {
     /// The overlap guard's threshold (m) and every particle's semi-axes,
     /// for the contacts added onto the particles (`add_wall_contact`).
     guard: (f64, &'a [Vector3<f64>]),
+    /// The near-wall marks (open space); in a periodic cell every particle
+    /// visits every wall (`every_wall`).
+    near: Option<&'a NearWalls>,
+    every_wall: u64,
+}
+
+/// The wall loop's slots (`wall_history`, `wall_results`, `wall_energy`)
+/// and contact masks (`wall_touching`), out of the system.
+pub(super) struct WallBuffers {
+    history: Vec<Vector3<f64>>,
+    result: Vec<PairResult>,
+    energy: Vec<ContactEnergy>,
+    touching: Vec<u64>,
 }
 
 /// A wall chunk's share of the particle sums, for a wall loop that adds
@@ -1300,6 +1354,46 @@ type WallSlots<'s> = (
 type QueuedLanes = (LawLanes, [QueuedWallContact; LAW_LANES]);
 
 impl WallLoop<'_> {
+    /// The wall contacts of wall chunk c (particles from c·WALL_CHUNK on,
+    /// `touching` their masks, `slots` their slots), added onto the
+    /// chunk's particle sums when there are `sums`. Without the audit the
+    /// law runs in lanes, a batch at a time (`contact::law_lanes`; each
+    /// contact writes its own slots, so the order does not matter).
+    fn chunk(
+        &self,
+        c: usize,
+        (history, result, energy): WallSlots<'_>,
+        touching: &mut [u64],
+        mut sums: Option<ParticleSums<'_>>,
+    ) {
+        let mut lanes = (
+            LawLanes::default(),
+            [QueuedWallContact::default(); LAW_LANES],
+        );
+        let first = c * WALL_CHUNK;
+        let mut slots = (&mut *history, &mut *result, &mut *energy);
+        let sums = &mut sums;
+        match self.near {
+            // Most particles are far from every wall: the candidates alone
+            // can touch one (`near_walls`).
+            Some(marks) => {
+                for &i in marks.candidates_in(first..first + touching.len()) {
+                    let (i, near) = (i as usize, marks.near[i as usize]);
+                    let touching = &mut touching[i - first];
+                    let masks = (near, touching);
+                    self.particle((i, first), masks, (&mut slots, sums), &mut lanes);
+                }
+            }
+            None => {
+                for (offset, touching) in touching.iter_mut().enumerate() {
+                    let (i, masks) = (first + offset, (self.every_wall, touching));
+                    self.particle((i, first), masks, (&mut slots, sums), &mut lanes);
+                }
+            }
+        }
+        self.laws_in_lanes(&mut lanes, (history, result), (first, sums));
+    }
+
     /// The wall contacts of particle i (of the wall chunk from particle
     /// `first` on) with the walls of `near` or of its contact bits
     /// `touching`: a contact found is queued in `lanes` (the law run when

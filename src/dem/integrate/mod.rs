@@ -299,13 +299,13 @@ pub fn kick_and_drift_watched(
 /// arrays before anything else reads them.
 pub fn kick_and_drift_on_records(
     particles: &mut Particles,
-    (gravity, alpha, dt): (Vector3<f64>, f64, f64),
+    kick: (Vector3<f64>, f64, f64),
     bounds: &StateBounds,
     watch: Option<&DisplacementWatch>,
     bodies: &mut [ContactBody],
 ) -> (Option<usize>, bool) {
     assert_eq!(bodies.len(), particles.len(), "one record per particle");
-    let factors = KickFactors::new(gravity, alpha, dt);
+    let step = RecordStep::new(kick, bounds, watch);
     let Particles {
         force,
         torque,
@@ -313,36 +313,79 @@ pub fn kick_and_drift_on_records(
         orientation,
         ..
     } = particles;
-    let (force, torque, inertia) = (&*force, &*torque, &*inertia);
+    let sums = (&**force, &**torque, &**inertia);
     bodies
         .par_chunks_mut(CHUNK)
         .zip(orientation.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(c, (bodies, q))| {
-            let base = c * CHUNK;
-            let range = base..base + bodies.len();
-            let reads = record_lanes::RecordKickReads {
-                force: &force[range.clone()],
-                torque: &torque[range.clone()],
-                inertia: &inertia[range.clone()],
-                orientation: q,
-            };
-            record_lanes::kick_records(&factors, bodies, &reads);
-            if let Some(k) = record_lanes::first_bad_record(bounds, bodies) {
-                return (Some(base + k), false);
-            }
-            turn_lanes::turn_all_records(q, bodies, dt);
-            record_lanes::advance_records(bodies, dt);
-            let moved = watch.is_some_and(|watch| {
-                let reference = watch.reference.get(range).unwrap_or(&[]);
-                record_lanes::records_moved_beyond(bodies, reference, watch.limit_squared)
-            });
-            (None, moved)
-        })
+        .map(|(c, (bodies, q))| step.chunk(c * CHUNK, bodies, q, sums))
         .reduce(
             || (None, false),
             |a, b| (a.0.into_iter().chain(b.0).min(), a.1 | b.1),
         )
+}
+
+/// Three per-particle arrays a kick reads (here force (N), torque (N m)
+/// and principal moments of inertia (kg m²)), indexed from particle 0.
+pub type ParticleColumns<'a> = (&'a [Vector3<f64>], &'a [Vector3<f64>], &'a [Vector3<f64>]);
+
+/// The kick of one step and the drift to the next on the body records,
+/// a chunk of particles at a time ([`kick_and_drift_on_records`]; the
+/// force evaluation of `DemSystem::forces_scattered` calls it for each
+/// chunk of particles whose sums it has just completed).
+pub struct RecordStep<'a> {
+    factors: KickFactors,
+    bounds: &'a StateBounds,
+    watch: Option<&'a DisplacementWatch<'a>>,
+}
+
+impl<'a> RecordStep<'a> {
+    /// For the kick `(gravity (m/s²), background damping α (1/s), Δt (s))`,
+    /// the state check's `bounds` and the neighbour list's `watch`.
+    pub fn new(
+        (gravity, alpha, dt): (Vector3<f64>, f64, f64),
+        bounds: &'a StateBounds,
+        watch: Option<&'a DisplacementWatch<'a>>,
+    ) -> Self {
+        RecordStep {
+            factors: KickFactors::new(gravity, alpha, dt),
+            bounds,
+            watch,
+        }
+    }
+
+    /// The particles from `base` on with records `bodies` and
+    /// orientations `q`, of the particle arrays `(force, torque, inertia)`
+    /// (indexed from 0): kick, state check, rotation, drift and the
+    /// displacement test; the first bad particle (the chunk then neither
+    /// turned nor drifted) and whether one moved beyond the watch.
+    pub fn chunk(
+        &self,
+        base: usize,
+        bodies: &mut [ContactBody],
+        q: &mut [UnitQuaternion<f64>],
+        (force, torque, inertia): ParticleColumns<'_>,
+    ) -> (Option<usize>, bool) {
+        let range = base..base + bodies.len();
+        let reads = record_lanes::RecordKickReads {
+            force: &force[range.clone()],
+            torque: &torque[range.clone()],
+            inertia: &inertia[range.clone()],
+            orientation: q,
+        };
+        record_lanes::kick_records(&self.factors, bodies, &reads);
+        if let Some(k) = record_lanes::first_bad_record(self.bounds, bodies) {
+            return (Some(base + k), false);
+        }
+        let dt = self.factors.dt;
+        turn_lanes::turn_all_records(q, bodies, dt);
+        record_lanes::advance_records(bodies, dt);
+        let moved = self.watch.is_some_and(|watch| {
+            let reference = watch.reference.get(range).unwrap_or(&[]);
+            record_lanes::records_moved_beyond(bodies, reference, watch.limit_squared)
+        });
+        (None, moved)
+    }
 }
 
 /// The inertia of one body at orientation q_n in the global frame.

@@ -22,6 +22,7 @@
 //!   for bit: the same values added in the same order, only earlier
 //!   (`tests/dem_gather.rs` compares one and two threads).
 
+use super::kick_along::{KickAlong, Kicked};
 use super::{add_wall_contact, DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK};
 use crate::dem::boundary::wall::walls_in;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
@@ -98,7 +99,7 @@ impl DemSystem {
     }
 
     /// The error of a narrow-phase failure, if there was one.
-    fn pair_failure(&self, failure: Option<PairFailure>) -> Result<()> {
+    pub(super) fn pair_failure(&self, failure: Option<PairFailure>) -> Result<()> {
         match failure {
             None => Ok(()),
             Some((_, i, j, reason)) => Err(FexdemError::Simulation(format!(
@@ -142,7 +143,7 @@ impl DemSystem {
     /// slots, the force and torque arrays and the gather's buffers taken
     /// out of the system (so that `body` may read the rest of it), put
     /// back after.
-    fn with_force_buffers<R>(
+    pub(super) fn with_force_buffers<R>(
         &mut self,
         body: impl FnOnce(&Self, &mut PairContacts, ChunkSlices<'_>, &mut GatherScratch) -> R,
     ) -> R {
@@ -181,10 +182,22 @@ impl DemSystem {
     ///
     /// [`PairLoop::scatter_chunk`]: crate::dem::pair_loop::PairLoop::scatter_chunk
     /// [`update_particle_blocks`]: Self::update_particle_blocks
-    pub(super) fn forces_scattered(&mut self) -> Result<()> {
+    ///
+    /// With `kick` and one block, the kick and the next drift trail the
+    /// evaluation chunk by chunk ([`forces_and_kick_in_one_pass`]), and
+    /// what they found is returned.
+    ///
+    /// [`forces_and_kick_in_one_pass`]: Self::forces_and_kick_in_one_pass
+    pub(super) fn forces_scattered(
+        &mut self,
+        kick: Option<KickAlong<'_>>,
+    ) -> Result<Option<Kicked>> {
         self.prepare_pairs();
         self.prepare_gather();
         self.update_particle_blocks(rayon::current_num_threads());
+        if let Some(kick) = kick.filter(|_| self.gather_scratch.blocks.1.len() == 2) {
+            return self.forces_and_kick_in_one_pass(kick).map(Some);
+        }
         let failure = self.with_force_buffers(|system, contacts, (force, torque), scratch| {
             // (taken out of the scratch for the loop, put back: no copy)
             let blocks = std::mem::take(&mut scratch.blocks.1);
@@ -195,7 +208,8 @@ impl DemSystem {
         });
         self.pair_failure(failure)?;
         self.wall_forces_onto_particles();
-        self.finish_gather()
+        self.finish_gather()?;
+        Ok(None)
     }
 
     /// The body of [`forces_scattered`](Self::forces_scattered), on the
@@ -468,7 +482,7 @@ impl DemSystem {
     /// After the gather: the applied loads, the wall resultants (the chunk
     /// sums in chunk order), and the checks of what the pair loop and the
     /// gather found.
-    fn finish_gather(&mut self) -> Result<()> {
+    pub(super) fn finish_gather(&mut self) -> Result<()> {
         let p = &mut self.particles;
         for load in &self.loads {
             p.force[load.particle] += load.force;
@@ -500,7 +514,7 @@ impl DemSystem {
 }
 
 /// The force and torque slices of a chunk of the gather.
-type ChunkSlices<'a> = (&'a mut [Vector3<f64>], &'a mut [Vector3<f64>]);
+pub(super) type ChunkSlices<'a> = (&'a mut [Vector3<f64>], &'a mut [Vector3<f64>]);
 /// The summary and wall sums of a chunk of the gather.
 type ChunkSums<'a> = (&'a mut GatherSummary, &'a mut [WallSums]);
 
@@ -693,15 +707,15 @@ impl BlockWork<'_> {
 /// still in the cache when the contacts add onto them (a block of many
 /// particles cleared at once is out of the cache again by the time the
 /// pair loop gets to its end).
-struct ZeroedAhead<'a> {
-    force: &'a mut [Vector3<f64>],
-    torque: &'a mut [Vector3<f64>],
+pub(super) struct ZeroedAhead<'a> {
+    pub(super) force: &'a mut [Vector3<f64>],
+    pub(super) torque: &'a mut [Vector3<f64>],
     /// The sums `[0, zeroed)` are cleared.
     zeroed: usize,
 }
 
 impl<'a> ZeroedAhead<'a> {
-    fn new(force: &'a mut [Vector3<f64>], torque: &'a mut [Vector3<f64>]) -> Self {
+    pub(super) fn new(force: &'a mut [Vector3<f64>], torque: &'a mut [Vector3<f64>]) -> Self {
         ZeroedAhead {
             force,
             torque,
@@ -711,7 +725,7 @@ impl<'a> ZeroedAhead<'a> {
 
     /// Clear the sums up to `end` (exclusive, block index) that are not yet.
     #[inline]
-    fn zero_until(&mut self, end: usize) {
+    pub(super) fn zero_until(&mut self, end: usize) {
         if end > self.zeroed {
             self.force[self.zeroed..end].fill(Vector3::zeros());
             self.torque[self.zeroed..end].fill(Vector3::zeros());
