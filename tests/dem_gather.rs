@@ -478,28 +478,42 @@ fn steps_without_pair_results_follow_the_same_trajectory_bits() {
     // the packed box shaken, up to 20 m/s per component: particles move beyond
     // half the skin (0.125 mm) within the run, so the neighbour list is
     // rebuilt on the way (what the batched steps' drift must find out)
-    let shaken = || {
-        let mut s = packed();
+    let shake = |mut s: DemSystem| {
         for (k, v) in s.particles.velocity.iter_mut().enumerate() {
             let u = |m: usize| ((3 * k + m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
             *v = Vector3::new(u(0), u(1), u(2)) * 40.0;
         }
         s
     };
+    let shaken = || shake(packed());
+    // the big box shaken the same way: the list rebuilt with new pairs on
+    // the way, so the blocks and the pairs between them are found anew
+    let big_shaken = || shake(big());
     // (the lattice flies apart: 300 steps keep over 1,000 contacts)
-    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 4] = [
+    let systems: [(&str, &(dyn Fn() -> DemSystem + Sync), usize, usize); 5] = [
         ("packed box", &packed, 1200, 300),
         ("shaken box", &shaken, 1200, 100),
         ("lattice", &spread, 300, 1000),
         ("big box", &big, 200, 2000),
+        ("shaken big box", &big_shaken, 400, 2000),
     ];
-    let mut shaken_run = shaken();
-    (0..1200).for_each(|_| shaken_run.step().unwrap());
-    let builds = shaken_run.neighbours.builds;
-    assert!(
-        builds >= 3,
-        "{builds} neighbour-list builds in the shaken box"
-    );
+    for (name, make, steps, least) in [
+        ("shaken box", &shaken as &dyn Fn() -> DemSystem, 1200, 3),
+        ("shaken big box", &big_shaken, 400, 2),
+    ] {
+        let mut s = make();
+        let mut pairs = Vec::new();
+        for _ in 0..steps {
+            s.step().unwrap();
+            pairs.push(s.neighbours.len());
+        }
+        let builds = s.neighbours.builds;
+        assert!(
+            builds >= least,
+            "{builds} neighbour-list builds in the {name}"
+        );
+        assert!(pairs.first() != pairs.last(), "the {name}'s list changes");
+    }
     let mut probe = big();
     probe.step().unwrap();
     let pairs = probe.neighbours.len();

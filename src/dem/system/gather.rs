@@ -223,11 +223,12 @@ impl DemSystem {
     ) -> Option<PairFailure> {
         let threads = blocks.len() - 1;
         let pair_loop = self.pair_loop(scratch.safe_overlap);
+        let blocks_key = scratch.blocks.0;
         scratch.pairs.clear();
         scratch.pairs.resize(2 * threads, GatherSummary::default());
         let (cross_summaries, block_summaries) = scratch.pairs.split_at_mut(threads);
         self.cross_pairs(
-            blocks,
+            (blocks, blocks_key),
             contacts,
             &pair_loop,
             cross_summaries,
@@ -249,14 +250,17 @@ impl DemSystem {
     }
 
     /// The pairs whose second body lies in a later block than the first
-    /// (bounds `blocks`), evaluated in parallel in equal shares
-    /// ([`PairLoop::cross_pairs`]); the touching ones in list order, share
-    /// after share, in `cross.found`.
+    /// (bounds `blocks`, made for the key `blocks_key`), evaluated in
+    /// parallel in equal shares ([`PairLoop::cross_pairs`]); the touching
+    /// ones in list order, share after share, in `cross.found`. Which pairs
+    /// reach a later block is found once per list and blocks (a scan of
+    /// the list on one thread, while the other waits: 3–4 % of a step at
+    /// 30,000 spheres on two threads).
     ///
     /// [`PairLoop::cross_pairs`]: crate::dem::pair_loop::PairLoop::cross_pairs
     fn cross_pairs(
         &self,
-        blocks: &[usize],
+        (blocks, blocks_key): (&[usize], (u64, usize, usize)),
         contacts: &mut PairContacts,
         pair_loop: &PairLoop<'_>,
         summaries: &mut [GatherSummary],
@@ -269,17 +273,20 @@ impl DemSystem {
             .resize_with(shares.max(cross.found.len()), Vec::new);
         cross.found.iter_mut().for_each(Vec::clear);
         let reaching = &mut cross.reaching;
-        reaching.clear();
-        // (no pair of the last block reaches beyond it)
-        for b in blocks.windows(2).take(shares - 1) {
-            let range = neighbours.first_pair(b[0])..neighbours.first_pair(b[1]);
-            let pair_j = &neighbours.pair_j[range.clone()];
-            let end = b[1] as u32;
-            reaching.extend(
-                (range.start as u32..range.end as u32)
-                    .zip(pair_j)
-                    .filter_map(|(k, &j)| (j >= end).then_some(k)),
-            );
+        if cross.reaching_for != Some(blocks_key) {
+            reaching.clear();
+            // (no pair of the last block reaches beyond it)
+            for b in blocks.windows(2).take(shares - 1) {
+                let range = neighbours.first_pair(b[0])..neighbours.first_pair(b[1]);
+                let pair_j = &neighbours.pair_j[range.clone()];
+                let end = b[1] as u32;
+                reaching.extend(
+                    (range.start as u32..range.end as u32)
+                        .zip(pair_j)
+                        .filter_map(|(k, &j)| (j >= end).then_some(k)),
+                );
+            }
+            cross.reaching_for = Some(blocks_key);
         }
         if reaching.is_empty() {
             return;
@@ -541,8 +548,11 @@ fn for_each_gather_chunk(
 /// loop (no allocation per step once they have grown).
 #[derive(Clone, Default, Debug)]
 pub(super) struct CrossPairs {
-    /// List indices of the pairs reaching a later block, ascending.
+    /// List indices of the pairs reaching a later block, ascending, and
+    /// the blocks' key they were found for (`GatherScratch::blocks`: the
+    /// same list and bounds, the same pairs).
     reaching: Vec<u32>,
+    reaching_for: Option<(u64, usize, usize)>,
     /// The touching ones' results, one list per share, in list order.
     found: Vec<Vec<CrossContact>>,
 }
