@@ -990,16 +990,9 @@ fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step
             s.domain.1.z = s.particles.position[3600].z + 0.32 * R;
             s.particles.velocity[3600] = Vector3::new(0.0, 0.0, 400.0);
             let builds = s.neighbours.builds;
-            let error = if batched {
-                s.steps_without_pair_results(200)
-                    .expect_err("a particle leaves")
-            } else {
-                (0..200)
-                    .try_for_each(|_| s.step())
-                    .expect_err("a particle leaves")
-            };
+            let failure = run_until_it_stops(&mut s, batched);
             assert!(s.neighbours.builds > builds, "a rebuild in the run");
-            (error.to_string(), s.step)
+            failure
         })
     };
     for threads in [1, 2] {
@@ -1011,6 +1004,21 @@ fn a_particle_leaving_in_a_run_of_steps_without_pair_results_is_named_as_by_step
         assert!((30..64).contains(&step), "step {step}: {stepped}");
         assert_eq!(failure(threads, true), (stepped, step), "{threads} threads");
     }
+}
+
+/// The message and step number of the error that stops `s` within 200
+/// steps: one run of `steps_without_pair_results` (`batched`) or 200
+/// single `step`s.
+fn run_until_it_stops(s: &mut DemSystem, batched: bool) -> (String, u64) {
+    let error = if batched {
+        s.steps_without_pair_results(200)
+            .expect_err("the run stops")
+    } else {
+        (0..200)
+            .try_for_each(|_| s.step())
+            .expect_err("the run stops")
+    };
+    (error.to_string(), s.step)
 }
 
 /// An overlap with a wall beyond the guard's 5 % in a run of steps
@@ -1029,12 +1037,7 @@ fn a_wall_overlap_in_a_run_of_steps_without_pair_results_is_named_as_by_step() {
             s.energy.disabled = true;
             s.step().unwrap();
             s.particles.velocity[3400] = Vector3::new(-400.0, 0.0, 0.0);
-            let error = if batched {
-                s.steps_without_pair_results(200).expect_err("an overlap")
-            } else {
-                (0..200).try_for_each(|_| s.step()).expect_err("an overlap")
-            };
-            (error.to_string(), s.step)
+            run_until_it_stops(&mut s, batched)
         })
     };
     for threads in [1, 2] {
