@@ -23,8 +23,9 @@
 //! any chunk, then an overlap or time-step finding of the whole
 //! evaluation (`finish_gather`), then the first bad particle of the kick
 //! (the chunks after a bad one are not kicked; the message reads only
-//! that particle). After an error the particles past the failing chunk
-//! have not moved; the run stops there in any case.
+//! that particle). After an error the chunks finished before it was
+//! found have been kicked and drifted (all of them, for a finding of the
+//! whole evaluation), the others not; the run stops there in any case.
 
 use super::gather::{ChunkSlices, ZeroedAhead};
 use super::{DemSystem, GatherScratch, GatherSummary, ParticleSums, WallBuffers, WALL_CHUNK};
