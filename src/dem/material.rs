@@ -81,12 +81,13 @@ impl PairLaw {
     /// sitting in a pocket (rocking with stuck contacts) are not damped at
     /// all and small beds never come to rest.
     pub fn new(a: &Material, b: &Material, friction: f64, damping: Damping) -> PairLaw {
+        let ratio = damping.ratio();
         PairLaw {
             effective_young: effective_young(a, b),
             effective_shear: effective_shear(a, b),
             friction,
-            normal_damping_ratio: damping.ratio(),
-            tangential_damping_ratio: damping.ratio(),
+            normal_damping_ratio: ratio,
+            tangential_damping_ratio: ratio,
         }
     }
 }
@@ -146,7 +147,27 @@ pub fn restitution_of_damping_ratio(xi: f64) -> f64 {
 /// Hertzian collision, found by bisection on [`restitution_of_damping_ratio`]
 /// (monotonically decreasing in ξ). Exact for every impact velocity and
 /// material, because e depends on ξ alone.
+///
+/// The bisection integrates the collision some 40 times (about 15 ms);
+/// every law of every system built with that e — each wall and pair of
+/// materials, each Gauss point's RVE — takes the ξ found the first time
+/// (the same number: a pure function of e).
 pub fn restitution_to_damping_ratio(e: f64) -> f64 {
+    static FOUND: std::sync::Mutex<Vec<(u64, f64)>> = std::sync::Mutex::new(Vec::new());
+    // (a panic elsewhere while the lock was held leaves the list intact)
+    let mut found = FOUND
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some(&(_, xi)) = found.iter().find(|(bits, _)| *bits == e.to_bits()) {
+        return xi;
+    }
+    let xi = bisect_damping_ratio(e);
+    found.push((e.to_bits(), xi));
+    xi
+}
+
+/// [`restitution_to_damping_ratio`]'s bisection.
+fn bisect_damping_ratio(e: f64) -> f64 {
     if e >= 1.0 {
         return 0.0;
     }
@@ -166,4 +187,31 @@ pub fn restitution_to_damping_ratio(e: f64) -> f64 {
         }
     }
     0.5 * (low + high)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The ξ kept for an e is the bisection's, bit for bit, however often
+    /// it is asked for, and it gives back e (to the bisection's 1e-10 in ξ
+    /// and the integration's ~1e-7).
+    #[test]
+    fn a_calibrated_restitution_is_kept_as_found() {
+        for e in [0.1, 0.5, 0.5, 0.87, 1.0] {
+            let found = restitution_to_damping_ratio(e);
+            assert_eq!(
+                found.to_bits(),
+                bisect_damping_ratio(e).to_bits(),
+                "e = {e}"
+            );
+            assert_eq!(found.to_bits(), restitution_to_damping_ratio(e).to_bits());
+            let back = if e < 1.0 {
+                restitution_of_damping_ratio(found)
+            } else {
+                1.0
+            };
+            assert!((back - e).abs() < 1e-6, "e = {e}: back {back}");
+        }
+    }
 }
