@@ -25,6 +25,7 @@
 use super::kick_along::{KickAlong, Kicked};
 use super::{add_wall_contact, DemSystem, GatherScratch, GatherSummary, WallSums, GATHER_CHUNK};
 use crate::dem::boundary::wall::walls_in;
+use crate::dem::broadphase::NeighbourList;
 use crate::dem::contact::{ContactEnergy, PairContacts, PairResult};
 use crate::dem::pair_loop::{
     safe_overlap, CrossContact, PairFailure, PairLoop, PairSlots, PAIR_CHUNK,
@@ -687,14 +688,10 @@ impl BlockWork<'_> {
         let range = neighbours.first_pair(particles.start)..neighbours.first_pair(particles.end);
         for start in (range.start..range.end).step_by(PAIR_CHUNK) {
             let end = (start + PAIR_CHUNK).min(range.end);
-            let last = neighbours.last_particle_of(start..end);
-            sums.zero_until((last + 1).min(particles.end) - particles.start);
             let part = slots.part(start - range.start..end - range.start);
-            let chunk_sums = (&mut sums.force[..], &mut sums.torque[..]);
-            let block = particles.clone();
-            if let Some(failure) = self
-                .pair_loop
-                .scatter_chunk(start, part, chunk_sums, block, summary)
+            let block = (particles.clone(), &mut *summary);
+            if let Some(failure) =
+                sums.scatter(self.pair_loop, neighbours, (start..end, part), block)
             {
                 return Some(failure);
             }
@@ -731,6 +728,24 @@ impl<'a> ZeroedAhead<'a> {
             torque,
             zeroed: 0,
         }
+    }
+
+    /// The pairs `pairs` (list indices, their slots) of the block of
+    /// particles `block` (whose first particle these sums start at, and
+    /// its summary): the sums cleared up to the highest particle the pairs
+    /// reach, then the touching pairs added onto them
+    /// ([`PairLoop::scatter_chunk`]); a narrow-phase failure.
+    pub(super) fn scatter(
+        &mut self,
+        pair_loop: &PairLoop<'_>,
+        neighbours: &NeighbourList,
+        (pairs, slots): (std::ops::Range<usize>, PairSlots<'_>),
+        (block, summary): (std::ops::Range<usize>, &mut GatherSummary),
+    ) -> Option<PairFailure> {
+        let last = neighbours.last_particle_of(pairs.clone());
+        self.zero_until((last + 1).min(block.end) - block.start);
+        let sums = (&mut self.force[..], &mut self.torque[..]);
+        pair_loop.scatter_chunk(pairs.start, slots, sums, block, summary)
     }
 
     /// Clear the sums up to `end` (exclusive, block index) that are not yet.

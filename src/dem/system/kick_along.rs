@@ -106,13 +106,10 @@ impl DemSystem {
         let pairs = self.neighbours.len();
         for start in (0..pairs).step_by(PAIR_CHUNK) {
             let end = (start + PAIR_CHUNK).min(pairs);
-            sums.zero_until(self.neighbours.last_particle_of(start..end) + 1);
             let pair_loop = self.pair_loop_over(out.bodies, safe_overlap);
-            let slots = out.contacts.slots(start..end);
-            let chunk_sums = (&mut sums.force[..], &mut sums.torque[..]);
-            let summary = &mut out.scratch.pairs[0];
-            if let Some(failure) = pair_loop.scatter_chunk(start, slots, chunk_sums, 0..n, summary)
-            {
+            let pairs = (start..end, out.contacts.slots(start..end));
+            let block = (0..n, &mut out.scratch.pairs[0]);
+            if let Some(failure) = sums.scatter(&pair_loop, &self.neighbours, pairs, block) {
                 return (Some(failure), (kicked.0, None));
             }
             let ready = self.neighbours.particles_done(end);
