@@ -72,9 +72,7 @@ impl StateBounds {
         let states = x.iter().zip(v.iter()).zip(w.iter());
         states.fold(false, |any, ((x, v), w)| any | self.is_bad(x, v, w))
     }
-}
 
-impl StateBounds {
     /// Whether a chunk fails the screen given its findings: the sums of
     /// its components are not all `finite`, or the box of its positions
     /// (smallest and largest on each axis) reaches out of the domain.
