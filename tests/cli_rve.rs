@@ -318,3 +318,75 @@ rest_steps = 100
     let step = column("step");
     assert!((10_099.0..=10_100.0).contains(&step), "steps {step}");
 }
+
+/// `[run] sort_every = 1` re-sorts the spheres along the Morton curve at
+/// every neighbour-list build. In the first 0.01 s of the deposition the
+/// spheres fall freely (no contact yet: each force is gravity alone), so
+/// the run that re-sorts must write the same `particles.csv`, byte for
+/// byte, as the one that does not — rows by particle id — and the same
+/// stresses in `history.csv`; only the energies, sums over all particles
+/// taken in storage order and accumulated over the steps, may differ by
+/// round-off (relative 1e-16 per step over 20,000 steps: 1e-10 of the
+/// largest energy of the row is bound enough). Its VTK frames, which list
+/// the particles in storage order with their ids, differ.
+#[test]
+fn a_run_that_resorts_writes_its_particles_by_id() {
+    let config = deposition_config().replace("max_steps = 100000", "max_steps = 20000");
+    let sorted = config.replace("seed = 42", "seed = 42\nsort_every = 1");
+    assert_ne!(config, sorted, "the key is added to [run]");
+    let (c0, e0, plain) = run_rve("unsorted", &config, 1);
+    let (c1, e1, resorted) = run_rve("sorted", &sorted, 1);
+    assert_eq!((c0, c1), (0, 0), "{e0} {e1}");
+    let read = |dir: &Path, file: &str| std::fs::read_to_string(dir.join(file)).expect(file);
+    assert!(
+        read(&plain, "particles.csv") == read(&resorted, "particles.csv"),
+        "particles.csv differs when the particles are re-sorted"
+    );
+    let (a, b) = (read(&plain, "history.csv"), read(&resorted, "history.csv"));
+    let header: Vec<&str> = a.lines().next().expect("header").split(',').collect();
+    let energy = |column: &str| column.starts_with("energy_") || column.starts_with("work_");
+    for (row_a, row_b) in a.lines().zip(b.lines()).skip(1) {
+        let (x, y): (Vec<&str>, Vec<&str>) =
+            (row_a.split(',').collect(), row_b.split(',').collect());
+        let number = |s: &str| s.parse::<f64>().expect("a number");
+        let scale = (0..header.len())
+            .filter(|&k| energy(header[k]))
+            .map(|k| number(x[k]).abs())
+            .fold(0.0, f64::max);
+        for k in 0..header.len() {
+            if energy(header[k]) {
+                let gap = (number(x[k]) - number(y[k])).abs();
+                assert!(
+                    gap <= 1e-10 * scale,
+                    "{}: {} against {}",
+                    header[k],
+                    x[k],
+                    y[k]
+                );
+            } else {
+                assert_eq!(x[k], y[k], "{} at step {}", header[k], x[0]);
+            }
+        }
+    }
+    assert_eq!(a.lines().count(), b.lines().count(), "history rows");
+    let ids: Vec<String> = std::fs::read_to_string(resorted.join("particles.csv"))
+        .expect("particles.csv")
+        .lines()
+        .skip(1)
+        .map(|row| row.split(',').next().unwrap_or("").to_string())
+        .collect();
+    assert!(ids.iter().enumerate().all(|(k, id)| *id == k.to_string()));
+    let frame = |dir: &Path| {
+        let mut frames: Vec<_> = std::fs::read_dir(dir.join("vtk"))
+            .expect("vtk dir")
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.to_string_lossy().contains("particles_"))
+            .collect();
+        frames.sort();
+        std::fs::read(frames.last().expect("a particle frame")).expect("read frame")
+    };
+    assert!(
+        frame(&plain) != frame(&resorted),
+        "the re-sort left the storage order as generated"
+    );
+}

@@ -55,6 +55,8 @@ fn out_of_range_indices_are_refused() {
     refused(|s| s.neighbours.pair_j[0] = 3, "pair (0, 3)");
     refused(|s| s.particles.material[1] = 7, "particle 1: material 7");
     refused(|s| s.walls[0].material = 2, "wall 0: material 2");
+    refused(|s| s.particles.id[1] = 3, "particle id 3");
+    refused(|s| s.particles.id[2] = 0, "particle id 0 is repeated");
 }
 
 #[test]
@@ -64,6 +66,12 @@ fn arrays_of_different_lengths_are_refused() {
             s.particles.mass.pop();
         },
         "entries of mass",
+    );
+    refused(
+        |s| {
+            s.particles.id.pop();
+        },
+        "entries of id",
     );
     refused(
         |s| {

@@ -5,12 +5,13 @@
 //! loads — bit for bit, for 1 and 2 threads — and the wall resultants must
 //! equal minus the sum of the particle–wall forces.
 
+mod common_box;
 mod common_dem;
 
+use common_box::*;
 use common_dem::*;
-use fexdem::dem::boundary::wall::{Wall, WallMotion};
 use fexdem::dem::contact::PairResult;
-use fexdem::dem::material::{Damping, Material};
+use fexdem::dem::material::Damping;
 use fexdem::dem::particles::{ParticleSeed, Particles};
 use fexdem::dem::system::DemSystem;
 use nalgebra::Vector3;
@@ -23,43 +24,6 @@ const R: f64 = 1e-3;
 /// pairs, wall contacts on every face after a while.
 fn packed_box() -> DemSystem {
     packed_box_of(lattice())
-}
-
-/// The spheres `lattice` (seeds and edge lengths) in the box of
-/// [`packed_box`].
-fn packed_box_of(lattice: (Vec<ParticleSeed>, (f64, f64, f64))) -> DemSystem {
-    let (seeds, lengths) = lattice;
-    let material = friction_material();
-    let mut particles = Particles::default();
-    for seed in &seeds {
-        particles.push_sphere(seed, material.density);
-    }
-    box_around(particles, vec![material], lengths)
-}
-
-/// The particles in the box of [`packed_box`] with edge lengths `lx`,
-/// `ly`, `lz`: five fixed walls and a lid moving down, under gravity.
-fn box_around(
-    particles: Particles,
-    materials: Vec<Material>,
-    (lx, ly, lz): (f64, f64, f64),
-) -> DemSystem {
-    let walls = vec![
-        fixed_wall(Vector3::zeros(), Vector3::x()),
-        fixed_wall(Vector3::new(lx, 0.0, 0.0), -Vector3::x()),
-        fixed_wall(Vector3::zeros(), Vector3::y()),
-        fixed_wall(Vector3::new(0.0, ly, 0.0), -Vector3::y()),
-        fixed_wall(Vector3::zeros(), Vector3::z()),
-        Wall::new(
-            Vector3::new(0.0, 0.0, lz),
-            -Vector3::z(),
-            0,
-            WallMotion::Velocity(Vector3::new(0.0, 0.0, -0.02)),
-        ),
-    ];
-    let mut s = DemSystem::new(particles, materials, walls, 2e-8);
-    s.gravity = Vector3::new(0.0, 0.0, -9.81);
-    s
 }
 
 /// The packed box with every fourth sphere of glass and every third sphere
@@ -81,35 +45,9 @@ fn mixed_box() -> DemSystem {
     box_around(particles, materials, lengths)
 }
 
-fn friction_material() -> Material {
-    let mut material = quartz(Damping::Ratio(0.2));
-    material.friction = 0.5;
-    material
-}
-
 /// The jittered lattice of [`packed_box`] and the box's edge lengths (m).
 fn lattice() -> (Vec<ParticleSeed>, (f64, f64, f64)) {
     lattice_of(6, 5, 10)
-}
-
-/// The jittered lattice of nx × ny × nz spheres and its edge lengths (m).
-fn lattice_of(nx: usize, ny: usize, nz: usize) -> (Vec<ParticleSeed>, (f64, f64, f64)) {
-    let pitch = 1.99 * R;
-    let mut seeds = Vec::new();
-    for c in 0..nz {
-        for b in 0..ny {
-            for a in 0..nx {
-                let k = seeds.len() + 1;
-                let u = |m: usize| ((k * m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
-                let x = (Vector3::new(a as f64, b as f64, c as f64) + Vector3::repeat(0.5)) * pitch
-                    + Vector3::new(u(5), u(13), u(17)) * 0.02 * R;
-                let r = if k % 3 == 0 { 0.9 * R } else { R };
-                seeds.push(seed(x, r, Vector3::new(u(3), u(7), u(11)) * 0.05));
-            }
-        }
-    }
-    let lengths = (nx as f64 * pitch, ny as f64 * pitch, nz as f64 * pitch);
-    (seeds, lengths)
 }
 
 /// The bits of every component of `vectors`, for exact comparisons.

@@ -4,8 +4,8 @@
 mod common_rve;
 
 use common_rve::walled_lattice;
-use fexdem::rve::{Rve, StrainControl};
-use nalgebra::Matrix3;
+use fexdem::rve::{Boundary, Cell, Rve, StrainControl};
+use nalgebra::{Matrix3, Vector3};
 
 const R: f64 = 1.0e-3;
 const OVERLAP: f64 = 2.0e-7;
@@ -72,6 +72,44 @@ fn checkpoint_round_trip_and_restart_are_bit_identical() {
         bits(&restarted.stress_voigt()),
         bits(&straight.stress_voigt())
     );
+}
+
+/// The lattice re-sorted along the Morton curve (stored x-major, it is not
+/// in z-order) and set to re-sort at every build: the checkpoint keeps the
+/// particles' ids and the sort, and a restart continues bit for bit.
+#[test]
+fn a_resorted_rve_keeps_its_ids_and_its_sort_through_a_checkpoint() {
+    let side = 3.0 * (2.0 * R - OVERLAP);
+    let mut system = walled_lattice(3, R, 2.0 * R - OVERLAP, 0.5, 2e-7)
+        .system()
+        .clone();
+    system.neighbours.sort_every = 1;
+    system.resort_now().expect("walls, not a periodic cell");
+    let ids = system.particles.id.clone();
+    assert!(
+        ids.iter().enumerate().any(|(k, &id)| id as usize != k),
+        "the re-sort moved no particle"
+    );
+    let cell = Cell::new(
+        Boundary::Walls { first_wall: 0 },
+        Vector3::zeros(),
+        Vector3::repeat(side),
+    );
+    let mut rve = Rve::new(system, cell).expect("cell");
+    let shear = Matrix3::new(0.0, 1e-5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    rve.apply_strain(&shear, &trial_control()).expect("shear");
+    let bytes = rve.to_checkpoint();
+    let restored = Rve::from_checkpoint(&bytes).expect("decode");
+    assert_eq!(restored.system().particles.id, rve.system().particles.id);
+    assert_eq!(restored.system().neighbours.sort_every, 1);
+    let increment = Matrix3::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -3e-6);
+    let mut straight = rve.clone();
+    straight.apply_strain(&increment, &trial_control()).unwrap();
+    let mut restarted = restored;
+    restarted
+        .apply_strain(&increment, &trial_control())
+        .unwrap();
+    assert_eq!(restarted.to_checkpoint(), straight.to_checkpoint());
 }
 
 #[test]

@@ -1,6 +1,6 @@
 //! `fexdem bench [--shape sphere|ellipsoid] [--n N] [--steps S] [--input packing.csv]
 //! [--export packing.csv] [--sphere-input packing.csv] [--sphere-export packing.csv]
-//! [--json] [--threads N]`
+//! [--json] [--threads N] [--shuffle] [--sort-every K]`
 //!
 //! Times the engine on a settled dense bed of polydisperse quartz spheres
 //! (the paper's Table 2 material, r = 1–2.5 mm, restitution 0.5, μ = 0.5
@@ -18,6 +18,13 @@
 //! the same machine load. `--sphere-input` / `--sphere-export` read / write
 //! that reference bed (with `--input` / `--export` for the ellipsoid bed,
 //! a re-timing skips both settlings).
+//!
+//! `--shuffle` lists the bed's particles in a random order (of `--seed`)
+//! before timing, as a packing written by a code that does not sort
+//! arrives; `--sort-every K` times the engine re-sorting the particles
+//! along the Morton curve before every K-th neighbour-list build, the
+//! first included (`[run] sort_every`). The generated beds are stored in
+//! Morton order already.
 
 use crate::dem::boundary::wall::{Wall, WallMotion};
 use crate::dem::material::{Damping, Material};
@@ -68,6 +75,13 @@ pub struct BenchArgs {
     /// Seed of the generated bed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// List the particles in a random order before timing.
+    #[arg(long)]
+    pub shuffle: bool,
+    /// Re-sort the particles along the Morton curve before every K-th
+    /// neighbour-list build, the first included (0: never).
+    #[arg(long, default_value_t = 0)]
+    pub sort_every: u64,
 }
 
 /// Time step of the benchmark (s), the paper's.
@@ -111,7 +125,7 @@ struct Timing {
 }
 
 fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
-    let bed = match &args.input {
+    let mut bed = match &args.input {
         Some(path) => read_packing(path, 0)?,
         None => {
             if !args.json {
@@ -123,7 +137,11 @@ fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
             settled_bed(args.n, args.seed, aspect)?
         }
     };
+    if args.shuffle {
+        shuffle(&mut bed, args.seed);
+    }
     let mut system = bed_system(&bed)?;
+    system.neighbours.sort_every = args.sort_every;
     if let Some(path) = &args.export {
         write_file(path, &packing_text(&system.particles))?;
     }
@@ -158,6 +176,7 @@ fn bench(args: &BenchArgs, aspect: Option<Vector3<f64>>) -> Result<()> {
             "coordination": timing.coordination,
             "neighbour_builds": timing.builds,
             "candidate_pairs": timing.pairs,
+            "shuffled": args.shuffle, "sort_every": args.sort_every,
         });
         if let Some(r) = &reference {
             out["sphere"] = serde_json::json!({
@@ -223,6 +242,15 @@ fn bed_walls(particles: &Particles) -> Vec<Wall> {
         wall(Vector3::new(0.0, lower.y, 0.0), Vector3::y()),
         wall(Vector3::new(0.0, upper.y, 0.0), -Vector3::y()),
     ]
+}
+
+/// Put the entries in a random order of `seed` (Fisher–Yates).
+fn shuffle(bed: &mut [PackingEntry], seed: u64) {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    for k in (1..bed.len()).rev() {
+        bed.swap(k, rng.random_range(0..=k));
+    }
 }
 
 /// The bench system of a packing: walls, gravity, no background damping.

@@ -582,7 +582,7 @@ fn build(mut config: RveConfig, file: &str, base: &Path) -> Result<RveSpec> {
         force_dt: run.force_dt.unwrap_or(false),
         step: 0,
         time: 0.0,
-        neighbours: NeighbourList::new(skin),
+        neighbours: NeighbourList::new(skin).sorting_every(run.sort_every.unwrap_or(0)),
         contacts: PairContacts::default(),
         wall_history: Vec::new(),
         wall_results: Vec::new(),

@@ -48,6 +48,9 @@ pub struct RunSection {
     pub force_dt: Option<bool>,
     /// Verlet skin (m).
     pub skin: Option<f64>,
+    /// Re-sort the particles along the Morton curve before every K-th
+    /// neighbour-list build, the first included (0, the default: never).
+    pub sort_every: Option<u64>,
     /// Domain box [x0,y0,z0,x1,y1,z1] (m) outside which a particle is lost.
     pub domain: Option<[f64; 6]>,
 }

@@ -53,6 +53,10 @@ pub struct NeighbourList {
     pub skin: f64,
     /// Number of builds so far (for reports).
     pub builds: u64,
+    /// Re-sort the particles along the space-filling curve before every
+    /// `sort_every`-th build, the first included (`[run] sort_every`;
+    /// 0: never). See `DemSystem::resort`.
+    pub sort_every: u64,
     /// The list indexed by particle (rebuilt with it, not serialised):
     /// the pairs in which particle m is the first body are
     /// `first_pair[m]..first_pair[m + 1]` (the list is sorted by i), those
@@ -74,6 +78,15 @@ impl NeighbourList {
         NeighbourList {
             skin,
             ..Default::default()
+        }
+    }
+
+    /// The list re-sorting the particles before every `builds`-th build
+    /// (0: never), see [`NeighbourList::sort_every`].
+    pub fn sorting_every(self, builds: u64) -> Self {
+        NeighbourList {
+            sort_every: builds,
+            ..self
         }
     }
 

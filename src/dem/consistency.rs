@@ -61,15 +61,27 @@ fn check_particles(s: &DemSystem) -> Result<(), String> {
         ("inertia", p.inertia.len()),
         ("material", p.material.len()),
         ("fixed", p.fixed.len()),
+        ("id", p.id.len()),
     ];
     if let Some((name, len)) = lengths.iter().find(|(_, len)| *len != n) {
         return Err(format!(
             "{n} particle positions but {len} entries of {name}"
         ));
     }
+    let mut seen = vec![false; n];
+    for &id in &p.id {
+        match seen.get_mut(id as usize) {
+            Some(seen) if !*seen => *seen = true,
+            _ => {
+                return Err(format!(
+                    "particle id {id} is repeated or not below the {n} particles (the ids must be 0..{n} in some order)"
+                ))
+            }
+        }
+    }
     let n_materials = s.materials.len();
     for i in 0..n {
-        let bad = |what: &str| Err(format!("particle {i}: {what}"));
+        let bad = |what: &str| Err(format!("particle {}: {what}", p.id[i]));
         if !in_range(&p.position[i]) || !finite(&p.position[i]) {
             return bad("position not finite or beyond 1e12 m");
         }

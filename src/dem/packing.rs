@@ -303,12 +303,28 @@ pub fn sort_along_cells(
     lower: Vector3<f64>,
     cell: f64,
 ) -> Vec<(Vector3<f64>, f64)> {
-    let key = |x: &Vector3<f64>| -> u64 {
-        let c = [0, 1, 2].map(|k| (((x[k] - lower[k]) / cell).max(0.0) as u64).min(0x1f_ffff));
-        morton(c)
-    };
-    spheres.sort_by_key(|(x, _)| key(x));
+    spheres.sort_by_key(|(x, _)| cell_morton_key(x, &lower, cell));
     spheres
+}
+
+/// The Morton keys ([`cell_morton_key`]) of `positions` on cells of side
+/// `cell` (m) from the lower corner of their bounding box.
+pub fn cell_morton_keys(positions: &[Vector3<f64>], cell: f64) -> Vec<u64> {
+    let lower = positions
+        .iter()
+        .fold(Vector3::repeat(f64::INFINITY), |lower, x| lower.inf(x));
+    positions
+        .iter()
+        .map(|x| cell_morton_key(x, &lower, cell))
+        .collect()
+}
+
+/// The z-order (Morton) key of the cell of side `cell` (m) that holds `x`,
+/// on a grid whose corner is `lower` (cells below the corner count as the
+/// first, 2²¹ cells per axis at most).
+pub fn cell_morton_key(x: &Vector3<f64>, lower: &Vector3<f64>, cell: f64) -> u64 {
+    let c = [0, 1, 2].map(|k| (((x[k] - lower[k]) / cell).max(0.0) as u64).min(0x1f_ffff));
+    morton(c)
 }
 
 /// Interleave the bits of three 21-bit cell coordinates.

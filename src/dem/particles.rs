@@ -1,5 +1,9 @@
 //! The particle state in structure-of-arrays layout: one `Vec` per field,
-//! indexed by the particle id (0-based, in input order).
+//! indexed by the particle's storage index. A particle's identity is its
+//! `id` (0-based, in input order): storage and id agree until the particles
+//! are re-sorted along the space-filling curve (`[run] sort_every`,
+//! [`Particles::permute`]), after which every output and message names
+//! particles by `id`.
 //!
 //! Time levels of the central-difference scheme (eq. 29): `position` and
 //! `orientation` at step n, `velocity` and `angular_velocity` at the half
@@ -56,6 +60,9 @@ pub struct Particles {
     pub material: Vec<usize>,
     /// A fixed particle never moves (its velocities are zero).
     pub fixed: Vec<bool>,
+    /// The particle's identity: its index in the input (`particles.csv`,
+    /// VTK `id`, `[[load]] ids`, messages), kept through re-sorts.
+    pub id: Vec<u32>,
 }
 
 /// One particle as given by a config or a packing file.
@@ -73,6 +80,62 @@ pub struct ParticleSeed {
 impl Particles {
     pub fn len(&self) -> usize {
         self.position.len()
+    }
+
+    /// Re-order the particles: the particle stored at `order[k]` moves to
+    /// storage index k (`order` is a permutation of `0..len`). Every field
+    /// moves, `id` with them.
+    pub fn permute(&mut self, order: &[usize]) {
+        // (listed without `..`: a new field that is not permuted does not compile)
+        let Particles {
+            position,
+            orientation,
+            velocity,
+            angular_velocity,
+            force,
+            torque,
+            acceleration,
+            angular_acceleration,
+            radius,
+            semi_axes,
+            shape,
+            mass,
+            inertia,
+            material,
+            fixed,
+            id,
+        } = self;
+        permute(position, order);
+        permute(orientation, order);
+        permute(velocity, order);
+        permute(angular_velocity, order);
+        permute(force, order);
+        permute(torque, order);
+        permute(acceleration, order);
+        permute(angular_acceleration, order);
+        permute(radius, order);
+        permute(semi_axes, order);
+        permute(shape, order);
+        permute(mass, order);
+        permute(inertia, order);
+        permute(material, order);
+        permute(fixed, order);
+        permute(id, order);
+    }
+
+    /// Where each particle is stored, by id: `storage_of_id()[id]` is the
+    /// storage index of particle `id`.
+    pub fn storage_of_id(&self) -> Vec<usize> {
+        let mut storage = vec![0; self.len()];
+        for (i, &id) in self.id.iter().enumerate() {
+            storage[id as usize] = i;
+        }
+        storage
+    }
+
+    /// The id of the particle stored at `i` (what messages and outputs name).
+    pub fn id_of(&self, i: usize) -> u32 {
+        self.id[i]
     }
 
     pub fn is_empty(&self) -> bool {
@@ -99,6 +162,7 @@ impl Particles {
         self.inertia.push(Vector3::repeat(inertia));
         self.material.push(seed.material);
         self.fixed.push(seed.fixed);
+        self.id.push(self.id.len() as u32);
     }
 
     /// Append a tri-axial ellipsoid with semi-axes `(a, b, c)`, a ≥ b ≥ c (m),
@@ -129,6 +193,7 @@ impl Particles {
         self.inertia.push(shape.principal_inertia(mass));
         self.material.push(seed.material);
         self.fixed.push(seed.fixed);
+        self.id.push(self.id.len() as u32);
         Ok(())
     }
 
@@ -254,5 +319,54 @@ impl Particles {
     /// Synchronous angular velocity at step n.
     pub fn angular_velocity_at_force_instant(&self, i: usize, dt: f64) -> Vector3<f64> {
         self.angular_velocity[i] - self.angular_acceleration[i] * (0.5 * dt)
+    }
+}
+
+/// Re-order `values` so that `values[k]` becomes the old `values[order[k]]`
+/// (`order` a permutation of the indices).
+pub(crate) fn permute<T: Clone>(values: &mut Vec<T>, order: &[usize]) {
+    debug_assert_eq!(values.len(), order.len());
+    *values = order.iter().map(|&from| values[from].clone()).collect();
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn three_spheres() -> Particles {
+        let mut p = Particles::default();
+        for k in 0..3 {
+            let seed = ParticleSeed {
+                position: Vector3::new(k as f64, 0.0, 0.0),
+                radius: 0.1 * (k + 1) as f64,
+                orientation: UnitQuaternion::identity(),
+                velocity: Vector3::new(0.0, k as f64, 0.0),
+                angular_velocity: Vector3::zeros(),
+                material: k,
+                fixed: k == 1,
+            };
+            p.push_sphere(&seed, 1000.0);
+        }
+        p
+    }
+
+    #[test]
+    fn a_permutation_moves_every_field_and_the_id_with_it() {
+        let mut p = three_spheres();
+        assert_eq!(p.id, [0, 1, 2]);
+        p.permute(&[2, 0, 1]);
+        assert_eq!(p.id, [2, 0, 1]);
+        // each stored particle is still the one its id names
+        for i in 0..3 {
+            let id = p.id[i] as usize;
+            assert_eq!(p.position[i].x, id as f64);
+            assert_eq!(p.velocity[i].y, id as f64);
+            assert_eq!(p.radius[i], 0.1 * (id + 1) as f64);
+            assert_eq!(p.material[i], id);
+            assert_eq!(p.fixed[i], id == 1);
+        }
+        let storage = p.storage_of_id();
+        assert_eq!(storage, [1, 2, 0]);
+        assert!((0..3).all(|id| p.id[storage[id]] as usize == id));
     }
 }

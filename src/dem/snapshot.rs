@@ -34,11 +34,15 @@ pub struct StressOverrides {
 }
 
 impl DemSystem {
-    /// The stress view of the current state.
+    /// The stress view of the current state, its particles in the order
+    /// of their ids (the contacts name them by id, a pair's `a` the lower).
     pub fn stress_input(&self, overrides: &StressOverrides) -> StressInput {
         let p = &self.particles;
         self.assert_accelerations_current();
-        let particles = (0..p.len())
+        let id = |i: usize| p.id_of(i) as usize;
+        let particles = p
+            .storage_of_id()
+            .into_iter()
             .map(|i| {
                 let (inertia, chi) = if p.is_sphere(i) {
                     let rotation = p.orientation[i].to_rotation_matrix();
@@ -73,13 +77,26 @@ impl DemSystem {
                 self.neighbours.pair_i[k] as usize,
                 self.neighbours.pair_j[k] as usize,
             );
-            internal.push(InternalContact {
-                a,
-                b,
+            let contact = InternalContact {
+                a: id(a),
+                b: id(b),
                 force: r.force,
                 branch: self.branch_vector(k),
                 point: r.point,
                 normal: r.normal,
+            };
+            // (a is the lower id, as in an unsorted run: a re-sort may
+            // store the pair the other way round)
+            internal.push(match contact.a < contact.b {
+                true => contact,
+                false => InternalContact {
+                    a: contact.b,
+                    b: contact.a,
+                    force: -contact.force,
+                    branch: -contact.branch,
+                    normal: -contact.normal,
+                    ..contact
+                },
             });
         }
         let mut external = Vec::new();
@@ -90,7 +107,7 @@ impl DemSystem {
             }
             let (i, w) = (slot / n_walls, slot % n_walls);
             external.push(ExternalContact {
-                particle: i,
+                particle: id(i),
                 force: r.force,
                 point: r.point,
                 source: ExternalSource::Wall(w),
@@ -98,7 +115,7 @@ impl DemSystem {
         }
         for load in &self.loads {
             external.push(ExternalContact {
-                particle: load.particle,
+                particle: id(load.particle),
                 force: load.force,
                 point: p.position[load.particle] + load.offset,
                 source: ExternalSource::Load,

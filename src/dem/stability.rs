@@ -210,8 +210,9 @@ pub fn check_particle_stability(system: &DemSystem) -> Result<()> {
     match worst {
         Some((i, s, measure)) if measure > PARTICLE_STABILITY_LIMIT => {
             Err(FexdemError::Simulation(format!(
-                "step {}: particle {i} is beyond the explicit stability limit: its {} contacts give A = dt² Σ k_n w = {:.3}, B = dt Σ c_n w = {:.3} (c_n = 2 ξ_n sqrt(m* k_n) the normal damping, w = 1/m + (r×n)·J⁻¹(r×n)), A + 2B = {measure:.3} > {PARTICLE_STABILITY_LIMIT} (the central-difference scheme with the half-step damping velocity is unstable beyond 4). Reduce [run] dt to at most {:.3e} s (or the damping ratio), or set force_dt = true",
+                "step {}: particle {} is beyond the explicit stability limit: its {} contacts give A = dt² Σ k_n w = {:.3}, B = dt Σ c_n w = {:.3} (c_n = 2 ξ_n sqrt(m* k_n) the normal damping, w = 1/m + (r×n)·J⁻¹(r×n)), A + 2B = {measure:.3} > {PARTICLE_STABILITY_LIMIT} (the central-difference scheme with the half-step damping velocity is unstable beyond 4). Reduce [run] dt to at most {:.3e} s (or the damping ratio), or set force_dt = true",
                 system.step,
+                system.particles.id_of(i),
                 s.contacts,
                 dt * dt * s.stiffness,
                 dt * s.damping,

@@ -46,6 +46,7 @@ use rayon::prelude::*;
 
 mod gather;
 mod kick_along;
+mod resort;
 
 /// Steps between two checks of the kinetic energy against the energy the
 /// boundaries and gravity can have supplied (`check_state`).
@@ -618,13 +619,30 @@ impl DemSystem {
             return Ok(());
         }
         cell.wrap_all(&mut self.particles.position);
-        let old_i = std::mem::take(&mut self.neighbours.pair_i);
-        let old_j = std::mem::take(&mut self.neighbours.pair_j);
+        self.rebuild_neighbours(self.resort_due())
+    }
+
+    /// Build the neighbour list afresh (through the images of the periodic
+    /// cell, when there is one, whose positions are wrapped), re-sorting
+    /// the particles first with `resort`, and carry the pair history over
+    /// by the merge.
+    fn rebuild_neighbours(&mut self, resort: bool) -> Result<()> {
+        let mut old = (
+            std::mem::take(&mut self.neighbours.pair_i),
+            std::mem::take(&mut self.neighbours.pair_j),
+        );
+        if resort {
+            old = self.resort(old);
+        }
         let p = &self.particles;
-        self.neighbours
-            .build_periodic(&p.position, &p.radius, cell)
-            .map_err(|e| FexdemError::Simulation(format!("step {}: {e}", self.step)))?;
-        self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
+        match &self.periodic {
+            Some(cell) => self
+                .neighbours
+                .build_periodic(&p.position, &p.radius, cell)
+                .map_err(|e| FexdemError::Simulation(format!("step {}: {e}", self.step)))?,
+            None => self.neighbours.build(&p.position, &p.radius),
+        }
+        self.contacts.rebuild((&old.0, &old.1), &self.neighbours);
         Ok(())
     }
 
@@ -652,10 +670,7 @@ impl DemSystem {
             refresh_bodies(p, &mut self.bodies);
         }
         if rebuild {
-            let old_i = std::mem::take(&mut self.neighbours.pair_i);
-            let old_j = std::mem::take(&mut self.neighbours.pair_j);
-            self.neighbours.build(&p.position, &p.radius);
-            self.contacts.rebuild((&old_i, &old_j), &self.neighbours);
+            self.rebuild_neighbours(self.resort_due())?;
         }
         if !self.poses.is_empty() {
             self.refresh_poses();
@@ -873,21 +888,22 @@ impl DemSystem {
                 self.neighbours.pair_j[k] as usize,
             )
         };
+        let id = |i: usize| p.id_of(i);
         let n_walls = self.walls.len();
         if let Some((k, overlap)) = summary.excessive_pair {
             let (i, j) = pair(k);
             let smaller = p.semi_axes[i].min().min(p.semi_axes[j].min());
             return Err(FexdemError::Simulation(format!(
-                "step {}: overlap {overlap:.3e} m between particles {i} and {j} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
-                self.step, MAX_OVERLAP_RATIO * 100.0, smaller
+                "step {}: overlap {overlap:.3e} m between particles {} and {} exceeds {:.0} % of the smaller radius (smallest semi-axis) {:.3e} m (time step too large or loading too fast)",
+                self.step, id(i), id(j), MAX_OVERLAP_RATIO * 100.0, smaller
             )));
         }
         if let Some((slot, overlap)) = summary.excessive_wall {
             let (i, w) = (slot / n_walls, slot % n_walls);
             let smallest = p.semi_axes[i].min();
             return Err(FexdemError::Simulation(format!(
-                "step {}: overlap {:.3e} m between particle {i} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
-                self.step, overlap, MAX_OVERLAP_RATIO * 100.0, smallest
+                "step {}: overlap {:.3e} m between particle {} and wall {w} exceeds {:.0} % of its radius (smallest semi-axis) {:.3e} m (particle passed through the wall, or the wall moves too fast)",
+                self.step, overlap, id(i), MAX_OVERLAP_RATIO * 100.0, smallest
             )));
         }
         // Pairs first: a wall contact is the stiffest only when strictly stiffer.
@@ -907,10 +923,10 @@ impl DemSystem {
         let index = contact.index;
         let who = if is_pair {
             let (i, j) = pair(index);
-            format!("particles {i} and {j}")
+            format!("particles {} and {}", id(i), id(j))
         } else {
             let (i, w) = (index / n_walls, index % n_walls);
-            format!("particle {i} and wall {w}")
+            format!("particle {} and wall {w}", id(i))
         };
         Err(FexdemError::Simulation(format!(
             "step {}: the contact between {who} (overlap {:.3e} m, Hertz stiffness k_n = {:.3e} N/m) has the critical central-difference step 2 sqrt(m*/k_n) = {critical:.3e} s; dt = {:.3e} s exceeds {CRITICAL_STEP_FRACTION} x that. Reduce [run] dt or set force_dt = true",
@@ -945,8 +961,9 @@ impl DemSystem {
                 "has a non-finite (NaN/Inf) position or velocity".to_string()
             };
             return Err(FexdemError::Simulation(format!(
-                "step {}: particle {i} {cause}",
-                self.step
+                "step {}: particle {} {cause}",
+                self.step,
+                p.id_of(i)
             )));
         }
         if self.step.is_multiple_of(ENERGY_CHECK_EVERY) {
@@ -957,8 +974,8 @@ impl DemSystem {
                     .map(|i| (i, p.mass[i] * p.velocity[i].norm_squared()))
                     .fold((0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
                 return Err(FexdemError::Simulation(format!(
-                    "step {}: kinetic energy {energy:.3e} J exceeds twice the energy the boundaries and gravity can have supplied ({:.3e} J): the system is blowing up (fastest particle {worst}, speed {:.3e} m/s)",
-                    self.step, supplied, p.velocity[worst].norm()
+                    "step {}: kinetic energy {energy:.3e} J exceeds twice the energy the boundaries and gravity can have supplied ({:.3e} J): the system is blowing up (fastest particle {}, speed {:.3e} m/s)",
+                    self.step, supplied, p.id_of(worst), p.velocity[worst].norm()
                 )));
             }
         }
@@ -1625,6 +1642,7 @@ impl DemSystem {
         self.time = 0.0;
         self.initialise();
         self.contacts = PairContacts::default();
-        self.neighbours = NeighbourList::new(self.neighbours.skin);
+        let list = &self.neighbours;
+        self.neighbours = NeighbourList::new(list.skin).sorting_every(list.sort_every);
     }
 }

@@ -32,11 +32,12 @@ pub fn wall_values(system: &DemSystem) -> Vec<f64> {
         .collect()
 }
 
-/// `particles.csv`: the state at the force instant, one row per particle.
+/// `particles.csv`: the state at the force instant, one row per particle,
+/// in the order of the ids (so that it reads back as the same packing).
 pub fn particles_csv(system: &DemSystem) -> String {
     let p = &system.particles;
     let mut out = String::from("id,x,y,z,r,a,b,c,qw,qx,qy,qz,vx,vy,vz,wx,wy,wz\n");
-    for i in 0..p.len() {
+    for i in p.storage_of_id() {
         let x = p.position[i];
         let s = p.semi_axes[i];
         let q = p.orientation[i];
@@ -61,7 +62,7 @@ pub fn particles_csv(system: &DemSystem) -> String {
             w.y,
             w.z,
         ];
-        let _ = write!(out, "{i}");
+        let _ = write!(out, "{}", p.id_of(i));
         for value in row {
             out.push(',');
             push_f64(&mut out, value);
@@ -76,9 +77,11 @@ pub const CONTACT_HISTORY_HEADER: [&str; 13] = [
     "step", "time", "a", "b", "overlap", "fn", "ft", "fx", "fy", "fz", "px", "py", "pz",
 ];
 
-/// Append one `contact_history.csv` row per active contact now (force on a).
+/// Append one `contact_history.csv` row per active contact now (particles
+/// by id, a pair's `a` the lower id; the force on a).
 pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()> {
-    let mut row = |a: usize, b: &str, r: &PairResult, point: Vector3<f64>| -> Result<()> {
+    let id = |i: usize| system.particles.id_of(i);
+    let mut row = |a: u32, b: &str, r: &PairResult, point: Vector3<f64>| -> Result<()> {
         let numbers = [
             r.overlap,
             r.normal_force,
@@ -105,14 +108,20 @@ pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()>
                 system.neighbours.pair_i[k] as usize,
                 system.neighbours.pair_j[k] as usize,
             );
-            row(a, &b.to_string(), r, r.point)?;
+            // (a re-sort may store the pair with its higher id first)
+            if id(a) < id(b) {
+                row(id(a), &id(b).to_string(), r, r.point)?;
+            } else {
+                let r = r.seen_from_the_other_body();
+                row(id(b), &id(a).to_string(), &r, r.point)?;
+            }
         }
     }
     let n_walls = system.walls.len();
     for (slot, r) in system.wall_results().iter().enumerate() {
         if r.overlap > 0.0 {
             let (i, w) = (slot / n_walls, slot % n_walls);
-            row(i, &format!("wall:{w}"), r, r.point)?;
+            row(id(i), &format!("wall:{w}"), r, r.point)?;
         }
     }
     Ok(())

@@ -63,7 +63,7 @@ pub fn write_particles(path: &Path, system: &DemSystem) -> Result<()> {
         .into_iter()
         .map(|c| c as i32)
         .collect();
-    let id: Vec<i64> = (0..n as i64).collect();
+    let id: Vec<i64> = p.id.iter().map(|&id| i64::from(id)).collect();
     let radius: Vec<f64> = (0..n).map(|i| p.csv_radius(i)).collect();
     write_particles_vtp(
         path,

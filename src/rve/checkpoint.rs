@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 /// File magic of an RVE checkpoint.
 pub const MAGIC: &[u8; 8] = b"FXDMRVE\0";
 /// Format version (bump when the state layout changes).
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 const HEADER_LEN: usize = 8 + 4 + 8 + 4;
 
 #[derive(Serialize)]

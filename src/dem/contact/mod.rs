@@ -92,7 +92,57 @@ pub struct PairContacts {
     pub results_stale: bool,
 }
 
+impl PairResult {
+    /// The same contact with its two bodies swapped: the force and the
+    /// normal on (from) the other body, the two torques exchanged.
+    pub fn seen_from_the_other_body(&self) -> PairResult {
+        PairResult {
+            force: -self.force,
+            torque_i: self.torque_j,
+            torque_j: self.torque_i,
+            normal: -self.normal,
+            ..*self
+        }
+    }
+}
+
 impl PairContacts {
+    /// Move the pair state to a relabelled list of the same pairs: slot k
+    /// takes the old slot `from[k].0`, seen from the other body when
+    /// `from[k].1` (the pair's first body is now its second, so the
+    /// tangential force on the first body and the normal change sign,
+    /// Newton's third law). The energy terms are dropped; the next
+    /// evaluation writes them.
+    pub fn relabel(&mut self, from: &[(usize, bool)]) {
+        let has_warm = self.warm_normal.len() == self.history.len();
+        let has_result = self.result.len() == self.history.len();
+        let has_flags = self.touching.len() == self.history.len();
+        let sign = |swapped: bool| if swapped { -1.0 } else { 1.0 };
+        self.history = from
+            .iter()
+            .map(|&(k, swapped)| self.history[k] * sign(swapped))
+            .collect();
+        if has_warm {
+            self.warm_normal = from
+                .iter()
+                .map(|&(k, swapped)| self.warm_normal[k] * sign(swapped))
+                .collect();
+        }
+        if has_result {
+            self.result = from
+                .iter()
+                .map(|&(k, swapped)| match swapped {
+                    true => self.result[k].seen_from_the_other_body(),
+                    false => self.result[k],
+                })
+                .collect();
+        }
+        if has_flags {
+            self.touching = from.iter().map(|&(k, _)| self.touching[k]).collect();
+        }
+        self.energy.clear();
+    }
+
     /// Carry the tangential history, warm-start normal and last result of
     /// `old` pairs over to the pairs of the freshly built list `new` by a
     /// merge of the two (i, j)-sorted lists (the last result keeps the

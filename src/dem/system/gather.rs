@@ -104,8 +104,10 @@ impl DemSystem {
         match failure {
             None => Ok(()),
             Some((_, i, j, reason)) => Err(FexdemError::Simulation(format!(
-                "step {}: the contact of particles {i} and {j} could not be resolved: {reason}",
-                self.step
+                "step {}: the contact of particles {} and {} could not be resolved: {reason}",
+                self.step,
+                self.particles.id_of(i),
+                self.particles.id_of(j)
             ))),
         }
     }
