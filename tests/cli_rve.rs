@@ -324,11 +324,14 @@ rest_steps = 100
 /// spheres fall freely (no contact yet: each force is gravity alone), so
 /// the run that re-sorts must write the same `particles.csv`, byte for
 /// byte, as the one that does not — rows by particle id — and the same
-/// stresses in `history.csv`; only the energies, sums over all particles
-/// taken in storage order and accumulated over the steps, may differ by
-/// round-off (relative 1e-16 per step over 20,000 steps: 1e-10 of the
-/// largest energy of the row is bound enough). Its VTK frames, which list
-/// the particles in storage order with their ids, differ.
+/// stresses in `history.csv` (the stress input lists the particles by
+/// id). The columns after the stresses (kinetic energy, unbalanced-force
+/// ratio, void ratio, wall forces, the energy balance) are sums over the
+/// particles in storage order, some accumulated over the steps: they may
+/// differ by round-off (relative 1e-16 per step over 20,000 steps; 1e-10
+/// of the column's value, or of the row's largest energy, is bound
+/// enough). Its VTK frames, which list the particles in storage order with
+/// their ids, differ.
 #[test]
 fn a_run_that_resorts_writes_its_particles_by_id() {
     let config = deposition_config().replace("max_steps = 100000", "max_steps = 20000");
@@ -344,28 +347,40 @@ fn a_run_that_resorts_writes_its_particles_by_id() {
     );
     let (a, b) = (read(&plain, "history.csv"), read(&resorted, "history.csv"));
     let header: Vec<&str> = a.lines().next().expect("header").split(',').collect();
-    let energy = |column: &str| column.starts_with("energy_") || column.starts_with("work_");
+    let sums_from = header
+        .iter()
+        .position(|&c| c == "kinetic_energy")
+        .expect("a kinetic_energy column");
+    let exact =
+        |k: usize| k < sums_from || header[k] == "coordination" || header[k].ends_with("_pos");
+    let energy = |k: usize| {
+        ["energy_", "work_", "dissipated_"]
+            .iter()
+            .any(|p| header[k].starts_with(p))
+    };
     for (row_a, row_b) in a.lines().zip(b.lines()).skip(1) {
         let (x, y): (Vec<&str>, Vec<&str>) =
             (row_a.split(',').collect(), row_b.split(',').collect());
         let number = |s: &str| s.parse::<f64>().expect("a number");
-        let scale = (0..header.len())
-            .filter(|&k| energy(header[k]))
+        let energy_scale = (0..header.len())
+            .filter(|&k| energy(k))
             .map(|k| number(x[k]).abs())
             .fold(0.0, f64::max);
         for k in 0..header.len() {
-            if energy(header[k]) {
-                let gap = (number(x[k]) - number(y[k])).abs();
-                assert!(
-                    gap <= 1e-10 * scale,
-                    "{}: {} against {}",
-                    header[k],
-                    x[k],
-                    y[k]
-                );
-            } else {
+            if exact(k) {
                 assert_eq!(x[k], y[k], "{} at step {}", header[k], x[0]);
+                continue;
             }
+            let (u, v) = (number(x[k]), number(y[k]));
+            let scale = if energy(k) { energy_scale } else { u.abs() };
+            assert!(
+                x[k] == y[k] || (u - v).abs() <= 1e-10 * scale,
+                "{} at step {}: {} against {}",
+                header[k],
+                x[0],
+                x[k],
+                y[k]
+            );
         }
     }
     assert_eq!(a.lines().count(), b.lines().count(), "history rows");

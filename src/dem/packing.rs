@@ -307,15 +307,40 @@ pub fn sort_along_cells(
     spheres
 }
 
-/// The Morton keys ([`cell_morton_key`]) of `positions` on cells of side
-/// `cell` (m) from the lower corner of their bounding box.
+/// The Morton keys of `positions` on a grid over their bounding box of
+/// 2^m_k cells along each axis k, each cell at most `cell` (m) long: the
+/// cells are the smallest power-of-two division of the box, so that the
+/// curve's first halves are halves of the box (a split of the particles
+/// into contiguous blocks, as the threads take them, then falls near a
+/// plane, not across the curve's fractal seams).
 pub fn cell_morton_keys(positions: &[Vector3<f64>], cell: f64) -> Vec<u64> {
-    let lower = positions
-        .iter()
-        .fold(Vector3::repeat(f64::INFINITY), |lower, x| lower.inf(x));
+    let (lower, upper) = positions.iter().fold(
+        (
+            Vector3::repeat(f64::INFINITY),
+            Vector3::repeat(f64::NEG_INFINITY),
+        ),
+        |(lower, upper), x| (lower.inf(x), upper.sup(x)),
+    );
+    // (cells along each axis, a power of two, and their length)
+    let grid: [(u64, f64); 3] = [0, 1, 2].map(|k| {
+        let extent = upper[k] - lower[k];
+        if !(extent > 0.0 && extent.is_finite()) {
+            return (1, cell);
+        }
+        let cells = (extent / cell).ceil().clamp(1.0, f64::from(1 << 21));
+        let cells = (cells as u64).next_power_of_two();
+        (cells, extent / cells as f64)
+    });
     positions
         .iter()
-        .map(|x| cell_morton_key(x, &lower, cell))
+        .map(|x| {
+            // (the upper face belongs to the last cell)
+            let c = [0, 1, 2].map(|k| {
+                let (cells, side) = grid[k];
+                (((x[k] - lower[k]) / side).max(0.0) as u64).min(cells - 1)
+            });
+            morton(c)
+        })
         .collect()
 }
 
@@ -339,4 +364,33 @@ fn morton(c: [u64; 3]) -> u64 {
         v
     };
     spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Points at the centres of 24 × 24 × 5 unit cubes, on Morton cells of
+    /// at most 1: the points span 23 × 23 × 4, divided into 32 × 32 × 4
+    /// cells. The first half of the curve is one half of the box (the
+    /// split of the highest bit, in y), so that two contiguous blocks of
+    /// the order meet in a plane.
+    #[test]
+    fn the_first_half_of_the_curve_is_half_of_the_box() {
+        let mut points = Vec::new();
+        for z in 0..5 {
+            for y in 0..24 {
+                for x in 0..24 {
+                    points.push(Vector3::new(x as f64, y as f64, z as f64) + Vector3::repeat(0.5));
+                }
+            }
+        }
+        let keys = cell_morton_keys(&points, 1.0);
+        let mut order: Vec<usize> = (0..points.len()).collect();
+        order.sort_by_key(|&i| (keys[i], i));
+        let (first, second) = order.split_at(points.len() / 2);
+        // the box spans 0.5 … 23.5 in y: its middle is y = 12
+        assert!(first.iter().all(|&i| points[i].y < 12.0));
+        assert!(second.iter().all(|&i| points[i].y > 12.0));
+    }
 }
