@@ -352,3 +352,31 @@ fn restarting_the_motion_keeps_the_sort() {
         "reset_motion dropped sort_every"
     );
 }
+
+/// A system that has stepped (one build, unsorted) and then restarts its
+/// motion with the re-sort on: the next build sorts, and nothing kept for
+/// the earlier list (the walls each particle may touch, the blocks, all
+/// keyed by the build count, which the restart sets back) may be taken
+/// for the new one. It must run as a system that never stepped.
+#[test]
+fn a_restart_of_the_motion_forgets_the_earlier_list() {
+    let restarted = {
+        let mut s = shuffled_box();
+        s.step().expect("a gentle step");
+        s.neighbours.sort_every = 1;
+        s.reset_motion();
+        s
+    };
+    let fresh = {
+        let mut s = shuffled_box();
+        s.neighbours.sort_every = 1;
+        s.reset_motion();
+        s
+    };
+    let run = |mut s: DemSystem| {
+        s.steps_without_pair_results(1000).expect("gentle steps");
+        s.step().expect("a gentle step");
+        by_id(&s)
+    };
+    assert!(run(restarted) == run(fresh), "the restarted system differs");
+}

@@ -1627,7 +1627,8 @@ impl DemSystem {
     }
 
     /// Forget velocities, accelerations and contact history (a packing
-    /// restarted "from rest, without history"), keeping positions.
+    /// restarted "from rest, without history"), keeping positions and the
+    /// re-sort policy.
     pub fn reset_motion(&mut self) {
         let p = &mut self.particles;
         for i in 0..p.len() {
@@ -1644,5 +1645,9 @@ impl DemSystem {
         self.contacts = PairContacts::default();
         let list = &self.neighbours;
         self.neighbours = NeighbourList::new(list.skin).sorting_every(list.sort_every);
+        // (what is kept per list is keyed by the build count, which starts
+        // again: the next list, re-sorted, may have the same count)
+        self.near_walls = NearWalls::default();
+        self.gather_scratch = GatherScratch::default();
     }
 }
