@@ -74,13 +74,18 @@ pub fn walled_lattice(n: usize, r: f64, s: f64, friction: f64, dt: f64) -> Rve {
 /// sphere has six neighbours, through the images at the faces.
 pub fn periodic_lattice(n: usize, r: f64, s: f64, friction: f64, dt: f64) -> Rve {
     let walled = walled_lattice(n, r, s, friction, dt);
-    let (lower, upper) = (Vector3::zeros(), Vector3::repeat(n as f64 * s));
-    let mut system = DemSystem::new(
+    periodic_rve_of(
         walled.system().particles.clone(),
-        vec![quartz(friction)],
-        Vec::new(),
+        n as f64 * s,
+        friction,
         dt,
-    );
+    )
+}
+
+/// `particles` in a periodic cell [0, side]³ of quartz with `friction`.
+pub fn periodic_rve_of(particles: Particles, side: f64, friction: f64, dt: f64) -> Rve {
+    let (lower, upper) = (Vector3::zeros(), Vector3::repeat(side));
+    let mut system = DemSystem::new(particles, vec![quartz(friction)], Vec::new(), dt);
     system
         .set_periodic_cell(fexdem::dem::boundary::periodic::PeriodicCell::new_box(
             lower, upper,

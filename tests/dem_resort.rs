@@ -380,3 +380,38 @@ fn a_restart_of_the_motion_forgets_the_earlier_list() {
     };
     assert!(run(restarted) == run(fresh), "the restarted system differs");
 }
+
+/// A re-sort may swap a pair's bodies; the pair's law must not depend on
+/// which is first. `DemSystem::new` takes the friction and damping of the
+/// material listed first in `materials`, for either order of the bodies.
+#[test]
+fn the_law_of_a_pair_of_materials_does_not_depend_on_which_body_is_first() {
+    let (seeds, _) = lattice_of(2, 1, 1);
+    let mut particles = Particles::default();
+    let mut glass = common_dem::glass(fexdem::dem::material::Damping::Ratio(0.05));
+    glass.friction = 0.3;
+    let materials = vec![friction_material(), glass];
+    for (k, seed) in seeds.iter().enumerate() {
+        let mut seed = seed.clone();
+        seed.material = k;
+        particles.push_sphere(&seed, materials[k].density);
+    }
+    let s = DemSystem::new(particles, materials, Vec::new(), 2e-8);
+    let (ab, ba) = (&s.pair_laws[1], &s.pair_laws[2]);
+    let bits = |l: &fexdem::dem::material::PairLaw| {
+        [
+            l.effective_young,
+            l.effective_shear,
+            l.friction,
+            l.normal_damping_ratio,
+            l.tangential_damping_ratio,
+        ]
+        .map(f64::to_bits)
+    };
+    assert_eq!(
+        bits(ab),
+        bits(ba),
+        "(quartz, glass) against (glass, quartz)"
+    );
+    assert_eq!(ab.friction, 0.5, "the first material's friction");
+}

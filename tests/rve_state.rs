@@ -3,7 +3,7 @@
 #![allow(clippy::needless_range_loop)] // tensor components read best by index
 mod common_rve;
 
-use common_rve::walled_lattice;
+use common_rve::{periodic_rve_of, walled_lattice};
 use fexdem::rve::{Boundary, Cell, Rve, StrainControl};
 use nalgebra::{Matrix3, Vector3};
 
@@ -110,6 +110,98 @@ fn a_resorted_rve_keeps_its_ids_and_its_sort_through_a_checkpoint() {
         .apply_strain(&increment, &trial_control())
         .unwrap();
     assert_eq!(restarted.to_checkpoint(), straight.to_checkpoint());
+}
+
+/// The periodic lattice, its spheres listed out of order (row k holds
+/// lattice sphere 13 k mod 27), re-sorted at every build, its skin 1e-8 m so
+/// that a shear of 2e-5 rebuilds the list through the images: its stress
+/// and its contacts by id — forces, branch vectors, and contact points
+/// beside the lower id, also for the contacts across the cell's faces,
+/// whose stored first body a re-sort may make the higher id — are those of
+/// the lattice that is not re-sorted, to round-off (relative 1e-12: a few
+/// hundred steps of a contact network at rest but for the shear).
+#[test]
+fn a_periodic_rve_that_resorts_reads_as_one_that_does_not() {
+    let pitch = 2.0 * R - OVERLAP;
+    let mut particles = walled_lattice(3, R, pitch, 0.5, 2e-7)
+        .system()
+        .particles
+        .clone();
+    particles.permute(&(0..27).map(|k| (13 * k) % 27).collect::<Vec<_>>());
+    particles.id = (0..27).collect();
+    let run = |sort_every: u64| {
+        let lattice = periodic_rve_of(particles.clone(), 3.0 * pitch, 0.5, 2e-7);
+        let mut system = lattice.system().clone();
+        system.neighbours.sort_every = sort_every;
+        system.neighbours.skin = 1e-8;
+        let mut rve = Rve::new(system, lattice.cell().clone()).expect("cell");
+        let shear = Matrix3::new(0.0, 2e-5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        rve.apply_strain(&shear, &trial_control()).expect("shear");
+        rve
+    };
+    let (plain, sorted) = (run(0), run(1));
+    let system = sorted.system();
+    assert!(
+        system.neighbours.builds >= 3,
+        "{} builds",
+        system.neighbours.builds
+    );
+    assert!(
+        system
+            .particles
+            .id
+            .iter()
+            .enumerate()
+            .any(|(k, &id)| id as usize != k),
+        "the re-sort moved no particle"
+    );
+    let (a, b) = (plain.stress_voigt(), sorted.stress_voigt());
+    let scale = a.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+    for k in 0..6 {
+        assert!(
+            (a[k] - b[k]).abs() <= 1e-12 * scale,
+            "stress {k}: {} against {}",
+            a[k],
+            b[k]
+        );
+    }
+    let contacts = |rve: &Rve| {
+        let mut input = rve.system().stress_input(&Default::default());
+        input.internal.sort_by_key(|c| (c.a, c.b));
+        input
+    };
+    let (p, q) = (contacts(&plain), contacts(&sorted));
+    assert_eq!(p.internal.len(), q.internal.len());
+    let force = p.internal.iter().fold(0.0f64, |m, c| m.max(c.force.norm()));
+    for (c, d) in p.internal.iter().zip(&q.internal) {
+        assert_eq!((c.a, c.b), (d.a, d.b));
+        assert!(
+            (c.force - d.force).norm() <= 1e-12 * force,
+            "contact ({}, {})",
+            c.a,
+            c.b
+        );
+        assert!(
+            (c.branch - d.branch).norm() <= 1e-12 * R,
+            "branch ({}, {})",
+            c.a,
+            c.b
+        );
+        assert!(
+            (c.point - d.point).norm() <= 1e-12 * R,
+            "point ({}, {})",
+            c.a,
+            c.b
+        );
+        // the point lies beside particle a, not a cell away
+        let beside = (d.point - q.particles[d.a].position).norm();
+        assert!(
+            beside < 1.5 * R,
+            "contact ({}, {}) is {beside:.3e} m from a",
+            d.a,
+            d.b
+        );
+    }
 }
 
 #[test]

@@ -323,10 +323,11 @@ pub fn settled_bed(n: usize, seed: u64, aspect: Option<Vector3<f64>>) -> Result<
     system.gravity = Vector3::new(0.0, 0.0, -9.81);
     settle(&mut system, 1e-3, 100_000)?;
     let p = &system.particles;
+    let storage = p.storage_of_id();
     Ok(bed
         .into_iter()
-        .enumerate()
-        .map(|(i, mut entry)| {
+        .zip(storage)
+        .map(|(mut entry, i)| {
             entry.seed.position = p.position[i];
             entry.seed.orientation = p.orientation[i];
             entry

@@ -176,7 +176,11 @@ fn check_walls_and_loads(s: &DemSystem) -> Result<(), String> {
         if load.particle >= s.particles.len() || !finite(&load.force) || !finite(&load.offset) {
             return Err(format!(
                 "load {k}: particle {} of {}, force and offset must be finite",
-                load.particle,
+                // (by id, as every message, when the index is in range)
+                s.particles
+                    .id
+                    .get(load.particle)
+                    .map_or(load.particle, |&id| id as usize),
                 s.particles.len()
             ));
         }

@@ -73,30 +73,17 @@ impl DemSystem {
             if r.overlap <= 0.0 {
                 continue;
             }
-            let (a, b) = (
-                self.neighbours.pair_i[k] as usize,
-                self.neighbours.pair_j[k] as usize,
-            );
-            let contact = InternalContact {
-                a: id(a),
-                b: id(b),
-                force: r.force,
-                branch: self.branch_vector(k),
-                point: r.point,
-                normal: r.normal,
-            };
             // (a is the lower id, as in an unsorted run: a re-sort may
             // store the pair the other way round)
-            internal.push(match contact.a < contact.b {
-                true => contact,
-                false => InternalContact {
-                    a: contact.b,
-                    b: contact.a,
-                    force: -contact.force,
-                    branch: -contact.branch,
-                    normal: -contact.normal,
-                    ..contact
-                },
+            let pair = self.pair_by_id(k);
+            let branch = self.branch_vector(k);
+            internal.push(InternalContact {
+                a: pair.a as usize,
+                b: pair.b as usize,
+                force: pair.result.force,
+                branch: if pair.swapped { -branch } else { branch },
+                point: pair.result.point,
+                normal: pair.result.normal,
             });
         }
         let mut external = Vec::new();

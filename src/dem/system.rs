@@ -150,6 +150,18 @@ pub struct DemSystem {
     pub energy: EnergyAudit,
 }
 
+/// A pair of the list as an output names it: by particle ids, `a < b`.
+#[derive(Clone, Copy, Debug)]
+pub struct PairById {
+    pub a: u32,
+    pub b: u32,
+    /// This step's result seen from particle `a` (force on a, normal from a
+    /// to b, `torque_i` on a), its contact point beside a.
+    pub result: PairResult,
+    /// The list stores the pair as (b, a) (after a re-sort).
+    pub swapped: bool,
+}
+
 impl DemSystem {
     /// This step's particle–wall results, `[i * n_walls + w]` (a slot
     /// without a contact holds the zero result). Panics after a step
@@ -598,11 +610,44 @@ impl DemSystem {
             self.neighbours.pair_i[k] as usize,
             self.neighbours.pair_j[k] as usize,
         );
+        p.position[j] + self.image_offset(k) - p.position[i]
+    }
+
+    /// The offset `h n` of the image of pair k's second body that touches
+    /// the first (m): zero without a periodic cell. A pair's contact point
+    /// lies beside its first body; beside the second it is `point − h n`.
+    pub fn image_offset(&self, k: usize) -> Vector3<f64> {
         match &self.periodic {
-            Some(cell) => {
-                p.position[j] + cell.image_offset(&self.neighbours.pair_shift[k]) - p.position[i]
+            Some(cell) => cell.image_offset(&self.neighbours.pair_shift[k]),
+            None => Vector3::zeros(),
+        }
+    }
+
+    /// Pair k named by particle ids, the lower id first (as in a run that
+    /// never re-sorted): see [`PairById`].
+    pub fn pair_by_id(&self, k: usize) -> PairById {
+        let id = &self.particles.id;
+        let (a, b) = (
+            id[self.neighbours.pair_i[k] as usize],
+            id[self.neighbours.pair_j[k] as usize],
+        );
+        let r = &self.contacts.results()[k];
+        if a < b {
+            PairById {
+                a,
+                b,
+                result: *r,
+                swapped: false,
             }
-            None => p.position[j] - p.position[i],
+        } else {
+            let mut result = r.seen_from_the_other_body();
+            result.point -= self.image_offset(k);
+            PairById {
+                a: b,
+                b: a,
+                result,
+                swapped: true,
+            }
         }
     }
 
@@ -1549,8 +1594,10 @@ pub fn axis_of(normal: &Vector3<f64>) -> Option<(usize, f64)> {
 
 impl DemSystem {
     /// A system with the given particles, materials and walls, each pair of
-    /// materials using the first material's friction and damping (walls: the
-    /// particle material's `wall_friction`), no gravity, no background
+    /// materials using the friction and damping of the one listed first in
+    /// `materials`, whichever body of a pair is the first (a re-sort may
+    /// swap them); walls: the particle material's `wall_friction`. No
+    /// gravity, no background
     /// damping, skin 0.25 r_min. For programmatic set-ups (bench, tests);
     /// configs go through `config::build`.
     pub fn new(
@@ -1561,9 +1608,10 @@ impl DemSystem {
     ) -> DemSystem {
         let n_materials = materials.len();
         let mut pair_laws = Vec::with_capacity(n_materials * n_materials);
-        for a in &materials {
-            for b in &materials {
-                pair_laws.push(PairLaw::new(a, b, a.friction, a.damping));
+        for (i, a) in materials.iter().enumerate() {
+            for (j, b) in materials.iter().enumerate() {
+                let first = &materials[i.min(j)];
+                pair_laws.push(PairLaw::new(a, b, first.friction, first.damping));
             }
         }
         let mut wall_laws = Vec::new();

@@ -104,17 +104,9 @@ pub fn write_contact_rows(system: &DemSystem, csv: &mut CsvWriter) -> Result<()>
     };
     for (k, r) in system.contacts.results().iter().enumerate() {
         if r.overlap > 0.0 {
-            let (a, b) = (
-                system.neighbours.pair_i[k] as usize,
-                system.neighbours.pair_j[k] as usize,
-            );
             // (a re-sort may store the pair with its higher id first)
-            if id(a) < id(b) {
-                row(id(a), &id(b).to_string(), r, r.point)?;
-            } else {
-                let r = r.seen_from_the_other_body();
-                row(id(b), &id(a).to_string(), &r, r.point)?;
-            }
+            let pair = system.pair_by_id(k);
+            row(pair.a, &pair.b.to_string(), &pair.result, pair.result.point)?;
         }
     }
     let n_walls = system.walls.len();

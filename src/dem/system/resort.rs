@@ -8,9 +8,10 @@
 //! may come in any order, and particles that flow mix. Before every
 //! `sort_every`-th neighbour-list build (the first included), the
 //! particles are therefore put back in the z-order (Morton) of the cell
-//! of side `2 r_max + skin` that holds them — a stable sort, so particles
-//! of one cell keep their order, and the same input gives the same order
-//! on any number of threads.
+//! that holds them, on a power-of-two grid over their box of cells no
+//! longer than `2 r_max + skin` (`packing::cell_morton_keys`) — a stable
+//! sort, so particles of one cell keep their order, and the same input
+//! gives the same order on any number of threads.
 //!
 //! Everything indexed by particle moves with them: the particle arrays
 //! (`Particles::permute`, the `id` too), the wall-contact slots
@@ -19,9 +20,11 @@
 //! whose first body becomes its second is seen from the other body
 //! (`PairContacts::relabel`), and the list is sorted again by (i, j), so
 //! the build's merge carries the tangential history over as at any build.
-//! Outputs and messages name particles by `id`, so a sorted run reads as
-//! an unsorted one; it differs from it only by the round-off of the sums
-//! taken in another order.
+//! Outputs and messages name particles by `id`, and a pair by its lower id
+//! first (`DemSystem::pair_by_id`), so a sorted run reads as an unsorted
+//! one; it differs from it only by the round-off of the sums taken in
+//! another order. A pair's law does not depend on which body is first
+//! (`DemSystem::new`; configs give both orders).
 
 use super::DemSystem;
 use crate::dem::contact::body::refresh_bodies;
@@ -59,8 +62,8 @@ impl DemSystem {
         every > 0 && self.neighbours.builds.is_multiple_of(every)
     }
 
-    /// Re-sort the particles along the Morton curve of the broad-phase
-    /// cells (module doc), just before a build, and return `old`, the pairs
+    /// Re-sort the particles along the Morton curve (module doc), just
+    /// before a build, and return `old`, the pairs
     /// of the list being replaced, relabelled and sorted by (i, j), with
     /// the pair state moved to match. Nothing moves when the particles
     /// are in order already.
