@@ -254,10 +254,14 @@ fn run(mut s: DemSystem, sort_every: u64, steps: usize) -> DemSystem {
     s
 }
 
-/// The packed box shaken: up to 2 m/s per component, so that particles
-/// cross broad-phase cells and the re-sorts during the run move them.
+/// The packed box shaken ([`shaken`]).
 fn shaken_box() -> DemSystem {
-    let mut s = shuffled_box();
+    shaken(shuffled_box())
+}
+
+/// `s` shaken: up to 2 m/s per component, so that particles cross
+/// broad-phase cells and the re-sorts during the run move them.
+fn shaken(mut s: DemSystem) -> DemSystem {
     for (k, v) in s.particles.velocity.iter_mut().enumerate() {
         let u = |m: usize| ((3 * k + m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
         *v = Vector3::new(u(0), u(1), u(2)) * 4.0;
@@ -308,15 +312,8 @@ fn a_run_that_resorts_follows_the_one_that_does_not_by_id() {
 
 #[test]
 fn an_ellipsoid_run_that_resorts_follows_the_one_that_does_not_by_id() {
-    let shake = |mut s: DemSystem| {
-        for (k, v) in s.particles.velocity.iter_mut().enumerate() {
-            let u = |m: usize| ((3 * k + m) as f64 * 0.618_033_988_749_895).fract() - 0.5;
-            *v = Vector3::new(u(0), u(1), u(2)) * 4.0;
-        }
-        s
-    };
-    let plain = run(shake(shuffled_ellipsoid_box()), 0, 1000);
-    let sorted = run(shake(shuffled_ellipsoid_box()), 1, 1000);
+    let plain = run(shaken(shuffled_ellipsoid_box()), 0, 1000);
+    let sorted = run(shaken(shuffled_ellipsoid_box()), 1, 1000);
     assert!(
         sorted.neighbours.builds >= 3,
         "{} builds",

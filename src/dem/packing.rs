@@ -303,7 +303,9 @@ pub fn sort_along_cells(
     lower: Vector3<f64>,
     cell: f64,
 ) -> Vec<(Vector3<f64>, f64)> {
-    spheres.sort_by_key(|(x, _)| cell_morton_key(x, &lower, cell));
+    // (cells below the corner count as the first, 2²¹ cells per axis at most)
+    let grid = [(1 << 21, cell); 3];
+    spheres.sort_by_key(|(x, _)| grid_morton_key(x, &lower, &grid));
     spheres
 }
 
@@ -331,24 +333,22 @@ pub fn cell_morton_keys(positions: &[Vector3<f64>], cell: f64) -> Vec<u64> {
         let cells = (cells as u64).next_power_of_two();
         (cells, extent / cells as f64)
     });
+    // (the upper face belongs to the last cell)
     positions
         .iter()
-        .map(|x| {
-            // (the upper face belongs to the last cell)
-            let c = [0, 1, 2].map(|k| {
-                let (cells, side) = grid[k];
-                (((x[k] - lower[k]) / side).max(0.0) as u64).min(cells - 1)
-            });
-            morton(c)
-        })
+        .map(|x| grid_morton_key(x, &lower, &grid))
         .collect()
 }
 
-/// The z-order (Morton) key of the cell of side `cell` (m) that holds `x`,
-/// on a grid whose corner is `lower` (cells below the corner count as the
-/// first, 2²¹ cells per axis at most).
-pub fn cell_morton_key(x: &Vector3<f64>, lower: &Vector3<f64>, cell: f64) -> u64 {
-    let c = [0, 1, 2].map(|k| (((x[k] - lower[k]) / cell).max(0.0) as u64).min(0x1f_ffff));
+/// The z-order (Morton) key of the cell that holds `x` on a grid from the
+/// corner `lower` with `grid[k] = (cells, length)` along axis k (at most
+/// 2²¹ cells, of `length` m): a point outside the grid counts in its
+/// nearest cell.
+fn grid_morton_key(x: &Vector3<f64>, lower: &Vector3<f64>, grid: &[(u64, f64); 3]) -> u64 {
+    let c = [0, 1, 2].map(|k| {
+        let (cells, length) = grid[k];
+        (((x[k] - lower[k]) / length).max(0.0) as u64).min(cells - 1)
+    });
     morton(c)
 }
 
